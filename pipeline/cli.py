@@ -1,0 +1,125 @@
+"""The ``outcome`` command line.
+
+``outcome run STAGE --task TASK [--set KEY=VALUE ...] [--workers N] [--scheduler ADDRESS] [--root DIR]``
+runs one stage (``dvc.yaml``'s commands are this same command); ``outcome show PATH``
+prints an artefact's schema, provenance and row counts; ``outcome list`` the registered
+stages and tasks. User errors print one readable message and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+from rich.text import Text
+
+from pipeline.errors import FactoryError
+from pipeline.paths import find_root
+from pipeline.runner import SCHEDULER_ENV, RunnerOptions
+
+EXIT_USER_ERROR = 2
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="outcome",
+        description="outcome-factory: simulated task outcomes, failure modes, depth images and outcome models.",
+        epilog="Run 'outcome COMMAND --help' for a command's options. 'dvc repro' runs the whole pipeline.",
+    )
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    run = commands.add_parser("run", help="run one pipeline stage (what dvc.yaml calls)",
+                              description="Run one stage of the pipeline with optional parameter overrides.")
+    run.add_argument("stage", help="stage name (see 'outcome list')")
+    run.add_argument("--task", help="task name, e.g. cuboid_placement (see 'outcome list')")
+    run.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                     help="override a params.yaml value by its dotted key, e.g. tasks.cuboid_placement.episodes=100 "
+                          "(repeatable; VALUE is YAML)")
+    run.add_argument("--workers", type=int, default=None,
+                     help="dask worker processes of the local cluster (default: one per core; 0: run in this process)")
+    run.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                     help=f"run on an existing dask.distributed scheduler (default: ${SCHEDULER_ENV}, else a local cluster)")
+    run.add_argument("--root", type=Path, default=None, metavar="DIR",
+                     help="project root holding params.yaml; outputs go under DIR/datasets and DIR/models "
+                          "(default: the nearest folder with dvc.yaml or params.yaml)")
+    run.add_argument("--params", type=Path, default=None, metavar="FILE",
+                     help="parameter file (default: ROOT/params.yaml)")
+
+    show = commands.add_parser("show", help="schema, provenance and row counts of an artefact",
+                               description="Describe a Parquet or MCAP artefact, or every artefact in a folder.")
+    show.add_argument("path", type=Path)
+
+    commands.add_parser("list", help="registered stages and tasks")
+    return parser
+
+
+def _run_stage(args: argparse.Namespace, console: Console) -> None:
+    from pipeline.stage import STAGES, StageContext
+    from stages import load_stages
+    from stages.config import load_project_params
+
+    load_stages()
+    stage = STAGES.get(args.stage)
+    root = (args.root or find_root()).resolve()
+    if stage.needs_task and not args.task:
+        raise FactoryError(f"stage {stage.name!r} needs --task TASK (see 'outcome list')")
+    params = load_project_params(args.params or root / "params.yaml", args.overrides)
+    if args.task:
+        from stages.config import task_params
+
+        task_params(params, args.task)  # unknown task: fails here, before any work
+    runner = RunnerOptions(workers=args.workers, scheduler=args.scheduler)
+    runner.resolved_workers()  # a bad --workers fails here, before any work
+    ctx = StageContext(stage.name, params, root, args.task, runner, console)
+    started = time.perf_counter()
+    summary = stage.run(ctx)
+    table = Table(title=f"{stage.name}" + (f" {args.task}" if args.task else ""), show_header=False)
+    for key, value in summary.items():
+        table.add_row(str(key), str(value))
+    table.add_row("wall time", f"{time.perf_counter() - started:.1f} s")
+    console.print(table)
+
+
+def _list(console: Console) -> None:
+    from pipeline.stage import STAGES
+    from stages import load_stages
+    from stages.tasks import TASKS
+
+    load_stages()
+    table = Table("kind", "name", "what")
+    for name in STAGES:
+        table.add_row("stage", name, STAGES.get(name).help)
+    for name in TASKS:
+        table.add_row("task", name, TASKS.get(name).doc)
+    console.print(table)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``outcome`` console script."""
+    args = _parser().parse_args(argv)
+    console = Console(stderr=True)
+    out = Console()
+    try:
+        if args.command == "run":
+            _run_stage(args, console)
+        elif args.command == "show":
+            from pipeline.show import show
+
+            show(args.path, out)
+        elif args.command == "list":
+            _list(out)
+    except FactoryError as error:
+        console.print(Text.assemble(("error: ", "bold red"), str(error)), soft_wrap=True)
+        return EXIT_USER_ERROR
+    except KeyboardInterrupt:
+        console.print(Text("interrupted", style="red"))
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,198 @@
+"""Shard episodes and map them over a dask cluster.
+
+By default a stage starts a :class:`dask.distributed.LocalCluster` of processes, one per
+core and one thread each (MuJoCo and numpy work stay single-threaded). ``--scheduler
+ADDRESS`` or the ``DASK_SCHEDULER_ADDRESS`` environment variable runs the same stage on
+an existing cluster instead. ``--workers 0`` runs the shards in this process, for
+debugging with a plain traceback.
+
+Determinism: an episode's randomness depends only on (global seed, task, episode index)
+(:func:`episode_rng`), never on the shard or worker that runs it, and results are put
+back in shard order, so a dataset is identical whatever the shard size, worker count or
+scheduler.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import logging
+import os
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+import numpy as np
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+from pipeline.errors import ConfigError, StageError
+
+R = TypeVar("R")
+
+SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
+
+
+@dataclass(frozen=True)
+class Shard:
+    """A contiguous block of episode indices ``[start, stop)``."""
+
+    index: int
+    start: int
+    stop: int
+
+    @property
+    def episodes(self) -> range:
+        return range(self.start, self.stop)
+
+    def describe(self) -> str:
+        return f"shard {self.index} (episodes {self.start}..{self.stop - 1})"
+
+
+def make_shards(n_items: int, shard_size: int) -> list[Shard]:
+    """Split ``range(n_items)`` into shards of ``shard_size`` (the last may be shorter)."""
+    if n_items < 0 or shard_size < 1:
+        raise ConfigError(f"cannot shard {n_items} items into shards of {shard_size}")
+    return [
+        Shard(i, start, min(start + shard_size, n_items))
+        for i, start in enumerate(range(0, n_items, shard_size))
+    ]
+
+
+def task_key(task: str) -> int:
+    """A stable 32-bit integer for a task name (Python's ``hash`` is salted per process)."""
+    return int.from_bytes(hashlib.sha256(task.encode()).digest()[:4], "little")
+
+
+def episode_seed(seed: int, task: str, episode: int) -> np.random.SeedSequence:
+    """The seed sequence of one episode: a function of (global seed, task, episode) only."""
+    return np.random.SeedSequence([seed, task_key(task), episode])
+
+
+def episode_rng(seed: int, task: str, episode: int) -> np.random.Generator:
+    """The random generator of one episode (PCG64)."""
+    return np.random.Generator(np.random.PCG64(episode_seed(seed, task, episode)))
+
+
+@dataclass(frozen=True)
+class RunnerOptions:
+    """How to execute shards: worker count (None: one per core; 0: in-process) or a scheduler."""
+
+    workers: int | None = None
+    scheduler: str | None = None
+    retries: int = 2
+
+    def resolved_scheduler(self) -> str | None:
+        return self.scheduler or os.environ.get(SCHEDULER_ENV) or None
+
+    def resolved_workers(self) -> int:
+        if self.workers is None:
+            return os.cpu_count() or 1
+        if self.workers < 0:
+            raise ConfigError(f"--workers {self.workers}: expected 0 (in-process) or a positive count")
+        return self.workers
+
+
+@contextlib.contextmanager
+def dask_client(options: RunnerOptions) -> Iterator[Any]:
+    """A dask client on the configured scheduler, or on a fresh LocalCluster of processes."""
+    from distributed import Client, LocalCluster
+
+    address = options.resolved_scheduler()
+    if address:
+        try:
+            client = Client(address, timeout="20s")
+        except (OSError, TimeoutError) as error:
+            raise StageError(f"cannot reach the dask scheduler at {address!r}: {error}") from None
+        with client:
+            yield client
+        return
+    with LocalCluster(
+        n_workers=options.resolved_workers(),
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        silence_logs=logging.ERROR,
+    ) as cluster, Client(cluster) as client:
+        yield client
+
+
+def _progress(console: Console) -> Progress:
+    return Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        transient=False,
+    )
+
+
+def run_shards(
+    fn: Callable[[Shard], R],
+    shards: Sequence[Shard],
+    options: RunnerOptions,
+    description: str,
+    console: Console | None = None,
+) -> Iterator[tuple[Shard, R]]:
+    """Run ``fn`` on every shard and yield ``(shard, result)`` as shards complete.
+
+    A failing shard is retried ``options.retries`` times; shards that still fail are
+    reported together, with their episode ranges and errors, in one :class:`StageError`
+    raised after every other shard has finished.
+    """
+    console = console or Console(stderr=True)
+    failures: list[str] = []
+    total = sum(len(s.episodes) for s in shards)
+    with _progress(console) as progress:
+        bar = progress.add_task(description, total=total)
+        if options.resolved_scheduler() is None and options.resolved_workers() == 0:
+            for shard in shards:
+                result = _run_inline(fn, shard, options.retries, failures)
+                progress.advance(bar, len(shard.episodes))
+                if result is not _FAILED:
+                    yield shard, result
+        else:
+            yield from _run_dask(fn, shards, options, failures, lambda n: progress.advance(bar, n))
+    if failures:
+        raise StageError(f"{len(failures)} shard(s) failed after {options.retries} retries:\n" + "\n".join(failures))
+
+
+_FAILED = object()
+
+
+def _run_inline(fn: Callable[[Shard], R], shard: Shard, retries: int, failures: list[str]) -> Any:
+    for attempt in range(retries + 1):
+        try:
+            return fn(shard)
+        except Exception as error:  # noqa: BLE001 - recorded, retried, then reported with ids
+            if attempt == retries:
+                failures.append(f"  {shard.describe()}: {type(error).__name__}: {error}")
+    return _FAILED
+
+
+def _run_dask(
+    fn: Callable[[Shard], R],
+    shards: Sequence[Shard],
+    options: RunnerOptions,
+    failures: list[str],
+    advance: Callable[[int], None],
+) -> Iterator[tuple[Shard, R]]:
+    from distributed import as_completed
+
+    with dask_client(options) as client:
+        futures = {
+            client.submit(fn, shard, key=f"shard-{shard.index}-{os.getpid()}-{id(fn)}", retries=options.retries, pure=False): shard
+            for shard in shards
+        }
+        for future in as_completed(futures):
+            shard = futures.pop(future)
+            advance(len(shard.episodes))
+            if future.status == "error":
+                error = future.exception()
+                failures.append(f"  {shard.describe()}: {type(error).__name__}: {error}")
+                continue
+            result = future.result()
+            future.release()
+            yield shard, result

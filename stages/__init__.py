@@ -1,0 +1,8 @@
+"""The pipeline's stages. :func:`load_stages` imports and so registers every stage."""
+
+from __future__ import annotations
+
+
+def load_stages() -> None:
+    """Import every stage module (each registers itself with ``pipeline.stage.STAGES``)."""
+    from stages import features, simulate  # noqa: F401

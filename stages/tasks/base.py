@@ -1,0 +1,85 @@
+"""The task interface and registry.
+
+A task turns (its parameters, an episode index, a seeded generator) into one simulated
+episode: a scene sampler, a MuJoCo model, a settle/stop rule (:mod:`stages.tasks.physics`)
+and, downstream, an instructor success rule and an outcome feature extractor. Tasks are
+registered by name with :data:`TASKS`; a variant is a one-line registration over the same
+factory (the dm_control way), never a copy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+
+from pipeline.params import Section
+from pipeline.registry import Registry
+from schemas.table import McapProfile, TableSchema
+
+
+@dataclass(frozen=True)
+class SceneBox:
+    """A box drawn in the trajectory view: its frame, pose in that frame and full size (m)."""
+
+    entity: str
+    frame: str
+    position: tuple[float, float, float]
+    quaternion_wxyz: tuple[float, float, float, float]
+    size: tuple[float, float, float]
+    rgba: tuple[float, float, float, float]
+
+
+@dataclass
+class EpisodeResult:
+    """Everything one episode produces, before it is gathered into shard tables and MCAP.
+
+    ``trajectory_times_s`` has shape (T,), ``trajectory_poses`` shape (T, n_objects, 7) with
+    each row ``[x, y, z, qw, qx, qy, qz]`` in the world frame.
+    """
+
+    episode: dict[str, Any]
+    objects: list[dict[str, Any]]
+    trajectory_times_s: np.ndarray
+    trajectory_poses: np.ndarray
+    scene: list[SceneBox] = field(default_factory=list)
+    static_frames: dict[str, tuple[tuple[float, float, float], tuple[float, float, float, float]]] = field(
+        default_factory=dict
+    )  # frame -> (position, quaternion wxyz) in the world frame
+
+
+@dataclass(frozen=True)
+class Task:
+    """A registered task: its parameter model, schemas and the functions that run it.
+
+    Attributes:
+        name: registry name, e.g. ``cuboid_placement``.
+        params_model: the pydantic model of its ``tasks.<name>`` block in ``params.yaml``.
+        episode_schema, object_schema: the Parquet tables ``simulate`` writes.
+        trajectory_profile: the MCAP layout of its trajectory shards.
+        features_schema: the table ``features`` writes.
+        simulate_episode: ``(task params, physics params, episode, rng) -> EpisodeResult``.
+        extract_features: ``(episodes table, objects table, bounds tolerance in m) -> features table``
+            for the episodes whose status is ``ok``.
+        defaults: overrides of ``params_model``'s defaults for this variant.
+    """
+
+    name: str
+    params_model: type[Section]
+    episode_schema: TableSchema
+    object_schema: TableSchema
+    trajectory_profile: McapProfile
+    features_schema: TableSchema
+    simulate_episode: Callable[..., EpisodeResult]
+    extract_features: Callable[[pa.Table, pa.Table, float], pa.Table]
+    doc: str = ""
+    defaults: dict[str, Any] = field(default_factory=dict)
+
+    def default_params(self) -> Section:
+        return self.params_model(**self.defaults)
+
+
+TASKS: Registry[Task] = Registry("task")

@@ -1,0 +1,114 @@
+"""The settle loop shared by the drop-and-rest tasks: step MuJoCo until everything rests.
+
+An episode ends when every free body's linear and angular speed stay below thresholds
+for ``rest_hold_s``, or at ``time_limit_s`` (status ``timeout``). A NaN or infinite state
+ends it as ``diverged``; a body beyond the world bounds ends it as ``left_world``. Poses
+are recorded at ``trajectory_hz`` for the MCAP view.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from pydantic import Field
+
+from pipeline.params import Section
+
+
+class PhysicsParams(Section):
+    """MuJoCo integration and the rest rule (SI units)."""
+
+    timestep_s: float = Field(0.005, gt=0.0, le=0.02, description="physics step (s)")
+    integrator: str = Field("implicitfast", pattern="^(Euler|RK4|implicit|implicitfast)$")
+    rest_speed_m_s: float = Field(0.02, gt=0.0, le=1.0, description="linear speed below which a body rests")
+    rest_angular_speed_rad_s: float = Field(0.2, gt=0.0, le=10.0, description="angular speed threshold")
+    rest_hold_s: float = Field(0.1, ge=0.0, le=2.0, description="how long every body must stay below both")
+    time_limit_s: float = Field(8.0, gt=0.0, le=120.0, description="simulated time before status 'timeout'")
+    check_every_steps: int = Field(4, ge=1, le=100, description="rest/divergence checks every N steps")
+    trajectory_hz: float = Field(20.0, gt=0.0, le=500.0, description="pose recording rate for the MCAP view")
+    world_half_extent_m: float = Field(6.0, gt=0.0, le=1000.0, description="|x|, |y| beyond this: left_world")
+    friction: float = Field(0.8, ge=0.0, le=5.0, description="sliding friction coefficient of every geom")
+    density_kg_m3: float = Field(500.0, gt=0.0, le=20000.0, description="density of the dropped objects")
+
+
+@dataclass
+class SettleOutcome:
+    """How an episode ended and its recorded trajectory (poses: (T, n_bodies, 7))."""
+
+    status: str
+    time_s: float
+    steps: int
+    times_s: np.ndarray
+    poses: np.ndarray
+
+
+def free_joint_addresses(model: mujoco.MjModel, body_ids: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """qpos (7 each) and qvel (6 each) start addresses of the bodies' free joints."""
+    qpos = np.array([model.jnt_qposadr[model.body_jntadr[b]] for b in body_ids], dtype=int)
+    qvel = np.array([model.jnt_dofadr[model.body_jntadr[b]] for b in body_ids], dtype=int)
+    return qpos, qvel
+
+
+def settle(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    body_ids: list[int],
+    params: PhysicsParams,
+    min_time_s: float = 0.0,
+) -> SettleOutcome:
+    """Step until every body in ``body_ids`` (free-jointed) rests, diverges, leaves or times out.
+
+    Args:
+        min_time_s: no rest is declared before this simulated time; bodies released at
+            rest would otherwise count as settled on the first step.
+    """
+    qpos_adr, qvel_adr = free_joint_addresses(model, body_ids)
+    pos_idx = (qpos_adr[:, None] + np.arange(7)).ravel()
+    lin_idx = (qvel_adr[:, None] + np.arange(3)).ravel()
+    ang_idx = (qvel_adr[:, None] + np.arange(3, 6)).ravel()
+    n = len(body_ids)
+    dt = model.opt.timestep
+    record_every = max(1, round(1.0 / (params.trajectory_hz * dt)))
+    max_steps = int(np.ceil(params.time_limit_s / dt))
+    hold_checks = int(np.ceil(params.rest_hold_s / (params.check_every_steps * dt)))
+    lin2, ang2 = params.rest_speed_m_s**2, params.rest_angular_speed_rad_s**2
+    times, poses = [0.0], [data.qpos[pos_idx].reshape(n, 7).copy()]
+    calm, status, step = 0, "timeout", 0
+    while step < max_steps:
+        mujoco.mj_step(model, data)
+        step += 1
+        if step % record_every == 0:
+            times.append(data.time)
+            poses.append(data.qpos[pos_idx].reshape(n, 7).copy())
+        if step % params.check_every_steps:
+            continue
+        qpos = data.qpos[pos_idx].reshape(n, 7)
+        if not (np.isfinite(qpos).all() and np.isfinite(data.qvel).all()):
+            status = "diverged"
+            break
+        if np.abs(qpos[:, :2]).max() > params.world_half_extent_m or qpos[:, 2].min() < -1.0:
+            status = "left_world"
+            break
+        v = data.qvel
+        lin = (v[lin_idx].reshape(n, 3) ** 2).sum(1).max()
+        ang = (v[ang_idx].reshape(n, 3) ** 2).sum(1).max()
+        calm = calm + 1 if (lin < lin2 and ang < ang2 and data.time >= min_time_s) else 0
+        if calm > hold_checks:
+            status = "ok"
+            break
+    if times[-1] != data.time and status != "diverged":
+        times.append(data.time)
+        poses.append(data.qpos[pos_idx].reshape(n, 7).copy())
+    return SettleOutcome(status, float(data.time), step, np.asarray(times), np.asarray(poses))
+
+
+def body_contacts(model: mujoco.MjModel, data: mujoco.MjData) -> list[tuple[int, int]]:
+    """(geom1, geom2) of every active contact with penetration or touching (dist <= 1 mm)."""
+    pairs = []
+    for i in range(data.ncon):
+        contact = data.contact[i]
+        if contact.dist <= 1e-3:
+            pairs.append((int(contact.geom1), int(contact.geom2)))
+    return pairs

@@ -1,0 +1,90 @@
+"""Trajectory shards as MCAP in Foxglove's schemas, so a user can watch the episodes play.
+
+Within a shard, episodes play back to back: episode k starts ``GAP_S`` after the previous
+one ended. Each starts with a ``foxglove.SceneUpdate`` that clears the last episode and
+draws the container, the ground patch and the objects as cubes locked to their frames;
+``foxglove.FrameTransforms`` messages then move the object frames at the recording rate.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+from foxglove_schemas_protobuf.Color_pb2 import Color
+from foxglove_schemas_protobuf.CubePrimitive_pb2 import CubePrimitive
+from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+from foxglove_schemas_protobuf.Pose_pb2 import Pose
+from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
+from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
+from foxglove_schemas_protobuf.SceneEntityDeletion_pb2 import SceneEntityDeletion
+from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
+from google.protobuf.timestamp_pb2 import Timestamp
+
+from pipeline.mcap_io import McapShardWriter
+from pipeline.provenance import Provenance
+from schemas.table import McapProfile
+from stages.tasks.base import EpisodeResult, SceneBox
+
+GAP_S = 0.5  # pause between episodes in playback (s)
+WORLD = "world"
+
+
+def _timestamp(ns: int) -> Timestamp:
+    return Timestamp(seconds=ns // 1_000_000_000, nanos=ns % 1_000_000_000)
+
+
+def _transform(ns: int, child: str, position, quaternion_wxyz) -> FrameTransform:
+    w, x, y, z = (float(v) for v in quaternion_wxyz)
+    return FrameTransform(
+        timestamp=_timestamp(ns), parent_frame_id=WORLD, child_frame_id=child,
+        translation=Vector3(x=float(position[0]), y=float(position[1]), z=float(position[2])),
+        rotation=Quaternion(x=x, y=y, z=z, w=w),
+    )
+
+
+def _entity(ns: int, box: SceneBox) -> SceneEntity:
+    w, x, y, z = box.quaternion_wxyz
+    r, g, b, a = box.rgba
+    cube = CubePrimitive(
+        pose=Pose(position=Vector3(x=box.position[0], y=box.position[1], z=box.position[2]),
+                  orientation=Quaternion(x=x, y=y, z=z, w=w)),
+        size=Vector3(x=float(box.size[0]), y=float(box.size[1]), z=float(box.size[2])),
+        color=Color(r=r, g=g, b=b, a=a),
+    )
+    return SceneEntity(timestamp=_timestamp(ns), frame_id=box.frame, id=box.entity, frame_locked=True, cubes=[cube])
+
+
+def _write_episode(writer: McapShardWriter, result: EpisodeResult, start_ns: int) -> int:
+    """Log one episode from ``start_ns``; returns the time its playback ends (ns)."""
+    static = [_transform(start_ns, frame, p, q) for frame, (p, q) in result.static_frames.items()]
+    writer.write("/tf", FrameTransforms(transforms=static), start_ns)
+    update = SceneUpdate(
+        deletions=[SceneEntityDeletion(timestamp=_timestamp(start_ns), type=SceneEntityDeletion.ALL)],
+        entities=[_entity(start_ns, box) for box in result.scene],
+    )
+    end_ns = start_ns
+    episode = result.episode["episode"]
+    for t, poses in zip(result.trajectory_times_s, result.trajectory_poses):
+        ns = start_ns + int(round(t * 1e9))
+        transforms = [_transform(ns, f"e{episode}/o{i}", pose[:3], pose[3:]) for i, pose in enumerate(poses)]
+        writer.write("/tf", FrameTransforms(transforms=transforms), ns)
+        if ns == start_ns:
+            writer.write("/scene", update, ns)
+        end_ns = ns
+    return end_ns
+
+
+def trajectory_shard(results: Iterable[EpisodeResult], profile: McapProfile, provenance: Provenance) -> bytes:
+    """Serialise the episodes of one shard as MCAP bytes (messages in time order)."""
+    writer = McapShardWriter(profile, provenance)
+    start_ns = 0
+    first = last = None
+    for result in results:
+        end_ns = _write_episode(writer, result, start_ns)
+        start_ns = end_ns + int(GAP_S * 1e9)
+        first = result.episode["episode"] if first is None else first
+        last = result.episode["episode"]
+    writer.add_metadata("shard", {"first_episode": str(first), "last_episode": str(last)})
+    return writer.finish()
