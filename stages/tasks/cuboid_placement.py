@@ -19,6 +19,7 @@ falls until it rests (:func:`stages.tasks.physics.settle`).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -99,17 +100,44 @@ def _rectify_overlaps(model: mujoco.MjModel, data: mujoco.MjData, qpos_adr: np.n
     raise RuntimeError("overlaps at release could not be rectified")
 
 
-def simulate_cuboid_episode(
-    p: CuboidPlacementParams, physics: PhysicsParams, episode: int, rng: np.random.Generator
-) -> EpisodeResult:
-    """Sample, build, release and settle one cuboid placement episode."""
+@dataclass(frozen=True)
+class CuboidScene:
+    """One sampled episode before release (metres, radians, world axes).
+
+    ``sizes`` (n, 3) are full side lengths, ``offsets`` (n, 2) drop offsets from the
+    container centre along world x and y, ``euler`` (n, 3) extrinsic x-y-z release angles.
+    """
+
+    container: Container
+    scale: np.ndarray
+    sizes: np.ndarray
+    offsets: np.ndarray
+    euler: np.ndarray
+    release_clearance_m: float
+
+
+def sample_scene(p: CuboidPlacementParams, rng: np.random.Generator) -> CuboidScene:
+    """Draw one scene from ``rng`` in a fixed order (SPEC A1)."""
     container, scale = _sample_container(p, rng)
     n = int(rng.integers(p.n_objects[0], p.n_objects[1] + 1))
     sizes = rng.uniform(*p.object_size_m, size=(n, 3))
     half_range = p.drop_offset_widths * p.nominal_container.inner_x_m
     offsets = rng.uniform(-half_range, half_range, size=(n, 2))
     euler = rng.uniform(*p.orientation_rad, size=(n, 3))
+    return CuboidScene(container, scale, sizes, offsets, euler, p.release_clearance_m)
 
+
+def simulate_cuboid_episode(
+    p: CuboidPlacementParams, physics: PhysicsParams, episode: int, rng: np.random.Generator
+) -> EpisodeResult:
+    """Sample, build, release and settle one cuboid placement episode."""
+    return simulate_scene(sample_scene(p, rng), physics, episode)
+
+
+def simulate_scene(scene: CuboidScene, physics: PhysicsParams, episode: int = 0) -> EpisodeResult:
+    """Release a scene's cuboids, rectify overlaps, settle, and tabulate the outcome."""
+    container, scale, sizes, offsets, euler = scene.container, scene.scale, scene.sizes, scene.offsets, scene.euler
+    n = len(sizes)
     model = mujoco.MjModel.from_xml_string(_model_xml(container, sizes, physics))
     data = mujoco.MjData(model)
     body_ids = [model.body(f"o{i}").id for i in range(n)]
@@ -118,7 +146,7 @@ def simulate_cuboid_episode(
     for i in range(n):
         a = qpos_adr[i]
         data.qpos[a : a + 3] = (container.x_m + offsets[i, 0], container.y_m + offsets[i, 1],
-                                container.rim_z_m + radii[i] + p.release_clearance_m)
+                                container.rim_z_m + radii[i] + scene.release_clearance_m)
         mujoco.mju_euler2Quat(data.qpos[a + 3 : a + 7], euler[i], "XYZ")
     lifted = _rectify_overlaps(model, data, qpos_adr, radii)
     drop_z = np.array([data.qpos[a + 2] for a in qpos_adr])

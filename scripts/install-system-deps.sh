@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# Install the Debian packages the project needs when the machine lacks them:
+#   libusb-1.0-0  (Open3D imports it)   libegl1 libgl1 libgomp1  (MuJoCo / Open3D / OpenCV)
+# Idempotent: does nothing when every library is already present.
+set -euo pipefail
+
+need=()
+have_lib() { ldconfig -p 2>/dev/null | grep -q "$1"; }
+have_lib "libusb-1.0.so.0" || need+=(libusb-1.0-0)
+have_lib "libEGL.so.1" || need+=(libegl1)
+have_lib "libGL.so.1" || need+=(libgl1)
+have_lib "libgomp.so.1" || need+=(libgomp1)
+
+if [ ${#need[@]} -eq 0 ]; then
+  exit 0
+fi
+echo "installing system packages: ${need[*]}"
+if [ "$(id -u)" -eq 0 ]; then
+  apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need[@]}" >/dev/null
+elif command -v sudo >/dev/null; then
+  sudo apt-get update -qq
+  sudo DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need[@]}" >/dev/null
+else
+  echo "error: missing system packages ${need[*]}; install them with apt-get as root" >&2
+  exit 1
+fi
