@@ -14,7 +14,7 @@ simulate:
     rest_angular_speed_rad_s: 0.2
     rest_hold_s: 0.1         # ... for this long
     time_limit_s: 8.0        # or at this simulated time, with status 'timeout'
-    check_every_steps: 4
+    check_every_steps: 5
     trajectory_hz: 20.0      # pose rate in the MCAP trajectories
     world_half_extent_m: 6.0
     friction: 0.8

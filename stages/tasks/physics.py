@@ -26,7 +26,7 @@ class PhysicsParams(Section):
     rest_angular_speed_rad_s: float = Field(0.2, gt=0.0, le=10.0, description="angular speed threshold")
     rest_hold_s: float = Field(0.1, ge=0.0, le=2.0, description="how long every body must stay below both")
     time_limit_s: float = Field(8.0, gt=0.0, le=120.0, description="simulated time before status 'timeout'")
-    check_every_steps: int = Field(4, ge=1, le=100, description="rest/divergence checks every N steps")
+    check_every_steps: int = Field(5, ge=1, le=100, description="rest/divergence checks every N steps")
     trajectory_hz: float = Field(20.0, gt=0.0, le=500.0, description="pose recording rate for the MCAP view")
     world_half_extent_m: float = Field(6.0, gt=0.0, le=1000.0, description="|x|, |y| beyond this: left_world")
     friction: float = Field(0.8, ge=0.0, le=5.0, description="sliding friction coefficient of every geom")
@@ -51,6 +51,21 @@ def free_joint_addresses(model: mujoco.MjModel, body_ids: list[int]) -> tuple[np
     return qpos, qvel
 
 
+def _block_reader(data: mujoco.MjData, field: str, starts: np.ndarray, width: int):
+    """A function returning the (n, width) blocks of ``data.<field>`` starting at ``starts``.
+
+    When the blocks are contiguous (the usual case: free joints first, in order) it returns
+    a view, which costs nothing per call; otherwise it gathers with fancy indexing.
+    """
+    array = getattr(data, field)
+    n = len(starts)
+    if n and np.array_equal(starts, starts[0] + width * np.arange(n)):
+        view = array[starts[0] : starts[0] + width * n].reshape(n, width)
+        return lambda: view
+    index = (starts[:, None] + np.arange(width)).ravel()
+    return lambda: array[index].reshape(n, width)
+
+
 def settle(
     model: mujoco.MjModel,
     data: mujoco.MjData,
@@ -65,43 +80,55 @@ def settle(
             rest would otherwise count as settled on the first step.
     """
     qpos_adr, qvel_adr = free_joint_addresses(model, body_ids)
-    pos_idx = (qpos_adr[:, None] + np.arange(7)).ravel()
-    lin_idx = (qvel_adr[:, None] + np.arange(3)).ravel()
-    ang_idx = (qvel_adr[:, None] + np.arange(3, 6)).ravel()
     n = len(body_ids)
+    qpos_of = _block_reader(data, "qpos", qpos_adr, 7)
+    qvel_of = _block_reader(data, "qvel", qvel_adr, 6)
     dt = model.opt.timestep
     record_every = max(1, round(1.0 / (params.trajectory_hz * dt)))
     max_steps = int(np.ceil(params.time_limit_s / dt))
     hold_checks = int(np.ceil(params.rest_hold_s / (params.check_every_steps * dt)))
     lin2, ang2 = params.rest_speed_m_s**2, params.rest_angular_speed_rad_s**2
-    times, poses = [0.0], [data.qpos[pos_idx].reshape(n, 7).copy()]
+    bound = params.world_half_extent_m
+    times, poses = [0.0], [qpos_of().copy()]
     calm, status, step = 0, "timeout", 0
     while step < max_steps:
         mujoco.mj_step(model, data)
         step += 1
         if step % record_every == 0:
             times.append(data.time)
-            poses.append(data.qpos[pos_idx].reshape(n, 7).copy())
+            poses.append(qpos_of().copy())
         if step % params.check_every_steps:
             continue
-        qpos = data.qpos[pos_idx].reshape(n, 7)
-        if not (np.isfinite(qpos).all() and np.isfinite(data.qvel).all()):
+        qpos, qvel = qpos_of(), qvel_of()
+        if _diverged(data):
             status = "diverged"
             break
-        if np.abs(qpos[:, :2]).max() > params.world_half_extent_m or qpos[:, 2].min() < -1.0:
+        if np.abs(qpos[:, :2]).max() > bound or qpos[:, 2].min() < -1.0:
             status = "left_world"
             break
-        v = data.qvel
-        lin = (v[lin_idx].reshape(n, 3) ** 2).sum(1).max()
-        ang = (v[ang_idx].reshape(n, 3) ** 2).sum(1).max()
-        calm = calm + 1 if (lin < lin2 and ang < ang2 and data.time >= min_time_s) else 0
+        speed2 = qvel * qvel
+        at_rest = speed2[:, :3].sum(1).max() < lin2 and speed2[:, 3:].sum(1).max() < ang2
+        calm = calm + 1 if (at_rest and data.time >= min_time_s) else 0
         if calm > hold_checks:
             status = "ok"
             break
     if times[-1] != data.time and status != "diverged":
         times.append(data.time)
-        poses.append(data.qpos[pos_idx].reshape(n, 7).copy())
+        poses.append(qpos_of().copy())
     return SettleOutcome(status, float(data.time), step, np.asarray(times), np.asarray(poses))
+
+
+_INSTABILITY_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQACC,
+)
+
+
+def _diverged(data: mujoco.MjData) -> bool:
+    """True once MuJoCo has met a NaN/huge state (it then resets the state and warns)."""
+    warnings = data.warning
+    return any(warnings[w].number for w in _INSTABILITY_WARNINGS)
 
 
 def body_contacts(model: mujoco.MjModel, data: mujoco.MjData) -> list[tuple[int, int]]:

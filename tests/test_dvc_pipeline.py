@@ -1,0 +1,72 @@
+"""A real `dvc repro` on a tiny parameter set in a temporary copy of the project, and the
+agreement of dvc.yaml with the paths the stages write."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+import yaml
+
+from pipeline.paths import TaskPaths
+from tests.conftest import REPO, write_params
+
+COPIED = ("pipeline", "stages", "schemas", "labels", "dvc.yaml", ".dvcignore", ".dvc/config")
+
+
+def _dvc(cwd: Path, *args: str) -> subprocess.CompletedProcess:
+    bin_dir = Path(sys.executable).parent
+    env = {**os.environ, "PATH": f"{bin_dir}{os.pathsep}{os.environ['PATH']}", "DVC_NO_ANALYTICS": "1"}
+    return subprocess.run([str(bin_dir / "dvc"), *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
+
+
+def _copy_project(dest: Path) -> None:
+    for name in COPIED:
+        source = REPO / name
+        if source.is_dir():
+            shutil.copytree(source, dest / name, ignore=shutil.ignore_patterns("__pycache__"))
+        elif source.exists():
+            (dest / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(source, dest / name)
+    subprocess.run(["git", "init", "-q"], cwd=dest, check=True)
+
+
+@pytest.mark.slow
+@pytest.mark.sim
+def test_dvc_repro_builds_the_pipeline_from_params(tmp_path):
+    _copy_project(tmp_path)
+    write_params(tmp_path)
+    result = _dvc(tmp_path, "repro")
+    assert result.returncode == 0, result.stdout + result.stderr
+    paths = TaskPaths(tmp_path, "cuboid_placement")
+    assert pq.read_table(paths.episodes_table).num_rows == 24
+    assert pq.read_table(paths.features).num_rows == pq.read_table(paths.objects_table).num_rows
+    again = _dvc(tmp_path, "repro")
+    assert again.returncode == 0 and "didn't change" in again.stdout
+    # A parameter change re-runs exactly the stages that depend on it.
+    params = yaml.safe_load((tmp_path / "params.yaml").read_text())
+    params["features"]["bounds_tolerance_m"] = 0.004
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
+    status = _dvc(tmp_path, "status")
+    assert "features@cuboid_placement" in status.stdout and "simulate@cuboid_placement" not in status.stdout
+
+
+def test_dvc_yaml_outs_are_the_stage_paths():
+    stages = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]
+    for name, stage in stages.items():
+        for task in stage.get("foreach", []):
+            paths = TaskPaths(REPO, task)
+            expected = {
+                "simulate": [paths.episodes_dir],
+                "features": [paths.features],
+            }.get(name)
+            if expected is None:
+                continue
+            outs = [REPO / str(o).replace("${item}", task) for o in stage["do"]["outs"]]
+            assert outs == expected, name
+            assert stage["do"]["cmd"] == f"outcome run {name} --task ${{item}}"
