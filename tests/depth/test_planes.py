@@ -1,0 +1,90 @@
+"""Ground-plane removal on a synthetic tilted ground plane with an object in front."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.errors import ConfigError, InputError
+from stages.depth.camera import Intrinsics, pixel_rays
+from stages.depth.kinect import KinectParams, simulate_kinect
+from stages.depth.planes import PlaneRemovalParams, fit_plane, plane_distance, remove_ground_plane
+
+INTR = Intrinsics()
+HEIGHT_M, PITCH = 1.0, np.radians(35.0)
+# The ground in the camera frame of a camera 1 m up, pitched down 35 deg (y down, z
+# forward): world "up" is (0, -cos p, -sin p), so n . p + h = 0 on the ground.
+GROUND = (0.0, -np.cos(PITCH), -np.sin(PITCH), HEIGHT_M)
+
+
+def scene() -> tuple[np.ndarray, np.ndarray]:
+    """Ideal depth of the ground plus an upright board 1.2 m away; mask of the board."""
+    n_dot_r = pixel_rays(INTR) @ np.array(GROUND[:3], dtype=np.float32)
+    with np.errstate(divide="ignore"):
+        depth = np.where(n_dot_r < 0, -HEIGHT_M / n_dot_r, np.nan).astype(np.float32)
+    board = np.zeros(INTR.shape, dtype=bool)
+    board[150:300, 250:400] = True
+    depth[board] = np.fmin(depth[board], 1.2)
+    return depth, board & (depth == np.float32(1.2))
+
+
+def test_removes_ground_keeps_object_and_finds_the_plane():
+    ideal, board = scene()
+    noisy = simulate_kinect(ideal, INTR, KinectParams(), np.random.default_rng(0))
+    result = remove_ground_plane(noisy, INTR, PlaneRemovalParams())
+    a, b, c, d = result.plane
+    assert np.degrees(np.arccos(np.clip(np.dot((a, b, c), GROUND[:3]), -1, 1))) < 1.0
+    assert d == pytest.approx(HEIGHT_M, abs=0.01)
+    ground = ~board & np.isfinite(noisy) & (ideal < 2.0)
+    assert result.plane_mask[ground].mean() > 0.95
+    kept = board & np.isfinite(noisy)
+    assert np.isfinite(result.depth_m[kept]).mean() > 0.99
+    assert np.isnan(result.depth_m[result.plane_mask]).all()
+    assert result.depth_m.dtype == np.float32
+
+
+def test_noise_free_distances_vanish_on_the_ground():
+    ideal, board = scene()
+    dist = plane_distance(ideal, INTR, GROUND)
+    ground = ~board & np.isfinite(ideal)
+    assert np.abs(dist[ground]).max() < 1e-4
+    assert np.all(dist[board] > 0.05)  # the board stands above the ground, camera side
+
+
+def test_fit_is_reproducible():
+    ideal, _ = scene()
+    noisy = simulate_kinect(ideal, INTR, KinectParams(), np.random.default_rng(1))
+    params = PlaneRemovalParams(seed=3)
+    first = remove_ground_plane(noisy, INTR, params)
+    for _ in range(3):
+        again = remove_ground_plane(noisy, INTR, params)
+        assert again.plane == first.plane
+        np.testing.assert_array_equal(again.depth_m, first.depth_m)
+
+
+def test_disabled_returns_the_input():
+    ideal, _ = scene()
+    result = remove_ground_plane(ideal, INTR, PlaneRemovalParams(enabled=False))
+    np.testing.assert_array_equal(result.depth_m, ideal)
+    assert result.plane is None and not result.plane_mask.any()
+    assert result.depth_m is not ideal
+
+
+def test_frame_that_sees_nothing_is_an_input_error():
+    empty = np.full(INTR.shape, np.nan, dtype=np.float32)
+    with pytest.raises(InputError, match="sees nothing"):
+        remove_ground_plane(empty, INTR, PlaneRemovalParams())
+    empty[0, :2] = 1.0
+    with pytest.raises(InputError, match="got 2"):
+        fit_plane(empty, INTR, PlaneRemovalParams())
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"distance_threshold_m": 0.0}, r"PlaneRemovalParams\.distance_threshold_m"),
+    ({"ransac_n": 2}, r"PlaneRemovalParams\.ransac_n"),
+    ({"seed": -1}, r"PlaneRemovalParams\.seed"),
+    ({"threshold": 0.1}, "extra inputs are not permitted"),
+])
+def test_params_errors_are_config_errors(kwargs, match):
+    with pytest.raises(ConfigError, match=match):
+        PlaneRemovalParams(**kwargs)
