@@ -1,7 +1,9 @@
 """The project's parameters: the sections of ``params.yaml``, one per stage, plus ``tasks``.
 
-``tasks`` has one block per registered task (see :mod:`stages.tasks`); a variant task's
-own defaults (for example ``n_objects: [1, 1]``) sit under whatever the file sets.
+Each stage module registers its section with :data:`SECTIONS` (``SECTIONS.add("modes",
+ModesParams)``), so adding a stage never edits this file. ``tasks`` has one block per
+registered task (see :mod:`stages.tasks`); a variant task's own defaults (for example
+``n_objects: [1, 1]``) sit under whatever the file sets.
 """
 
 from __future__ import annotations
@@ -13,8 +15,12 @@ from typing import Any
 from pydantic import Field, create_model, model_validator
 
 from pipeline.params import Section, load
+from pipeline.registry import Registry
 from stages.tasks import TASKS
 from stages.tasks.physics import PhysicsParams
+
+
+SECTIONS: Registry[type[Section]] = Registry("params section")
 
 
 class SimulateParams(Section):
@@ -40,6 +46,10 @@ class FeaturesParams(Section):
     )
 
 
+SECTIONS.add("simulate", SimulateParams)
+SECTIONS.add("features", FeaturesParams)
+
+
 class _TasksBase(Section):
     @model_validator(mode="before")
     @classmethod
@@ -56,7 +66,10 @@ class _TasksBase(Section):
 
 @cache
 def project_params_model() -> type[Section]:
-    """The root model of ``params.yaml``, with a ``tasks`` block per registered task."""
+    """The root model of ``params.yaml``: every registered section, and a block per task."""
+    from stages import load_stages
+
+    load_stages()
     tasks_model = create_model(
         "TasksParams",
         __base__=_TasksBase,
@@ -65,8 +78,7 @@ def project_params_model() -> type[Section]:
     return create_model(
         "ProjectParams",
         __base__=Section,
-        simulate=(SimulateParams, SimulateParams()),
-        features=(FeaturesParams, FeaturesParams()),
+        **{name: (SECTIONS.get(name), Field(default_factory=SECTIONS.get(name))) for name in SECTIONS},
         tasks=(tasks_model, Field(default_factory=tasks_model)),
     )
 

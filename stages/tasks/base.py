@@ -64,6 +64,10 @@ class Task:
         simulate_episode: ``(task params, physics params, episode, rng) -> EpisodeResult``.
         extract_features: ``(episodes table, objects table, bounds tolerance in m) -> features table``
             for the episodes whose status is ``ok``.
+        final_scene: ``(episode row, object rows, physics params) -> (MjModel, MjData)``: the
+            episode's scene at rest, rebuilt from its table rows, for rendering. Object ``i``
+            is the body ``o<i>`` with the geom ``o<i>/box``; the container's geoms are
+            ``container/<part>``; the ground plane is ``ground``.
         defaults: overrides of ``params_model``'s defaults for this variant.
     """
 
@@ -75,6 +79,7 @@ class Task:
     features_schema: TableSchema
     simulate_episode: Callable[..., EpisodeResult]
     extract_features: Callable[[pa.Table, pa.Table, float], pa.Table]
+    final_scene: Callable[..., tuple[Any, Any]]
     doc: str = ""
     defaults: dict[str, Any] = field(default_factory=dict)
 

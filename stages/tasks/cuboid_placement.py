@@ -71,9 +71,12 @@ def _model_xml(container: Container, sizes: np.ndarray, physics: PhysicsParams) 
         f'density="{physics.density_kg_m3}" friction="{f} 0.005 0.0001"/></body>'
         for i, s in enumerate(sizes)
     )
+    ground_rgba = " ".join(map(str, GROUND_RGBA))
     return (
         f'<mujoco model="cuboid_placement"><option timestep="{physics.timestep_s}" integrator="{physics.integrator}"/>'
-        f'<worldbody><geom name="ground" type="plane" size="50 50 0.1" friction="{f} 0.005 0.0001"/>'
+        '<visual><headlight ambient="0.35 0.35 0.35" diffuse="0.5 0.5 0.5"/></visual>'
+        f'<worldbody><light pos="{container.x_m} {container.y_m} 4" dir="0 0 -1" directional="true"/>'
+        f'<geom name="ground" type="plane" size="50 50 0.1" friction="{f} 0.005 0.0001" rgba="{ground_rgba}"/>'
         f"{container.mjcf(f)}{bodies}</worldbody></mujoco>"
     )
 
@@ -193,6 +196,28 @@ def simulate_scene(scene: CuboidScene, physics: PhysicsParams, episode: int = 0)
     )
 
 
+def final_scene(episode: dict, objects: list[dict], physics: PhysicsParams) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """The MuJoCo scene of an episode at rest, rebuilt from its table rows (for rendering).
+
+    Args:
+        episode: a row of the episodes table (``placement.episodes``).
+        objects: that episode's rows of the objects table, in object order.
+    """
+    container = Container(
+        episode["container_x_m"], episode["container_y_m"], episode["container_yaw_rad"],
+        episode["container_inner_x_m"], episode["container_inner_y_m"], episode["container_height_m"],
+        episode["wall_thickness_m"],
+    )
+    sizes = np.array([[o["size_x_m"], o["size_y_m"], o["size_z_m"]] for o in objects])
+    model = mujoco.MjModel.from_xml_string(_model_xml(container, sizes, physics))
+    data = mujoco.MjData(model)
+    for i, row in enumerate(objects):
+        a = model.jnt_qposadr[model.body_jntadr[model.body(f"o{i}").id]]
+        data.qpos[a : a + 7] = [row[k] for k in ("final_x_m", "final_y_m", "final_z_m", "final_qw", "final_qx", "final_qy", "final_qz")]
+    mujoco.mj_forward(model, data)
+    return model, data
+
+
 def _touches(model: mujoco.MjModel, data: mujoco.MjData, n: int) -> list[dict]:
     """Per object: container parts touched, other objects touched, ground touched."""
     object_of_geom = {model.geom(f"o{i}/box").id: i for i in range(n)}
@@ -217,7 +242,8 @@ def _make_cuboid_task(name: str, doc: str, **defaults) -> Task:
     return Task(
         name=name, params_model=CuboidPlacementParams, episode_schema=EPISODES_V1, object_schema=OBJECTS_V1,
         trajectory_profile=TRAJECTORY_V1, features_schema=FEATURES_V1,
-        simulate_episode=simulate_cuboid_episode, extract_features=placement_features, doc=doc, defaults=defaults,
+        simulate_episode=simulate_cuboid_episode, extract_features=placement_features, final_scene=final_scene,
+        doc=doc, defaults=defaults,
     )
 
 
