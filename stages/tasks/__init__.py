@@ -1,6 +1,12 @@
 """Registered tasks. Importing this package registers every task with :data:`TASKS`."""
 
-from stages.tasks import cuboid_placement  # noqa: F401 - registers its tasks
-from stages.tasks.base import TASKS, EpisodeResult, SceneBox, Task
+import os
+
+# MuJoCo picks its OpenGL back end when it is first imported. The factory renders
+# headless (no display, no GPU), so default to EGL (Mesa); a user's MUJOCO_GL wins.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from stages.tasks import cuboid_placement  # noqa: E402,F401 - registers its tasks
+from stages.tasks.base import TASKS, EpisodeResult, SceneBox, Task  # noqa: E402
 
 __all__ = ["TASKS", "EpisodeResult", "SceneBox", "Task"]

@@ -68,6 +68,8 @@ class Task:
             episode's scene at rest, rebuilt from its table rows, for rendering. Object ``i``
             is the body ``o<i>`` with the geom ``o<i>/box``; the container's geoms are
             ``container/<part>``; the ground plane is ``ground``.
+        mode_features: the feature columns failure modes are clustered on.
+        feature_words: column -> (low word, high word) for readable mode keys, by priority.
         defaults: overrides of ``params_model``'s defaults for this variant.
     """
 
@@ -80,6 +82,8 @@ class Task:
     simulate_episode: Callable[..., EpisodeResult]
     extract_features: Callable[[pa.Table, pa.Table, float], pa.Table]
     final_scene: Callable[..., tuple[Any, Any]]
+    mode_features: tuple[str, ...] = ()
+    feature_words: dict[str, tuple[str, str]] = field(default_factory=dict)
     doc: str = ""
     defaults: dict[str, Any] = field(default_factory=dict)
 

@@ -26,7 +26,7 @@ import numpy as np
 from pydantic import Field
 
 from pipeline.params import FloatRange, IntRange, Section
-from schemas.features import FEATURES_V1
+from schemas.features import CLUSTER_FEATURES, FEATURE_WORDS, FEATURES_V1
 from schemas.placement import EPISODES_V1, OBJECTS_V1, TRAJECTORY_V1
 from stages.tasks.base import TASKS, EpisodeResult, SceneBox, Task
 from stages.tasks.container import CONTAINER_PARTS, Container, NominalContainer
@@ -243,7 +243,7 @@ def _make_cuboid_task(name: str, doc: str, **defaults) -> Task:
         name=name, params_model=CuboidPlacementParams, episode_schema=EPISODES_V1, object_schema=OBJECTS_V1,
         trajectory_profile=TRAJECTORY_V1, features_schema=FEATURES_V1,
         simulate_episode=simulate_cuboid_episode, extract_features=placement_features, final_scene=final_scene,
-        doc=doc, defaults=defaults,
+        mode_features=CLUSTER_FEATURES, feature_words=FEATURE_WORDS, doc=doc, defaults=defaults,
     )
 
 
