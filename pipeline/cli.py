@@ -3,7 +3,7 @@
 ``outcome run STAGE --task TASK [--set KEY=VALUE ...] [--workers N] [--scheduler ADDRESS] [--root DIR]``
 runs one stage (``dvc.yaml``'s commands are this same command); ``outcome show PATH``
 prints an artefact's schema, provenance and row counts; ``outcome list`` the registered
-stages and tasks. User errors print one readable message and exit with status 2.
+stages and tasks; ``outcome modes|label|report TASK`` serve the labellers. User errors print one readable message and exit with status 2.
 """
 
 from __future__ import annotations
@@ -54,6 +54,20 @@ def _parser() -> argparse.ArgumentParser:
     show.add_argument("path", type=Path)
 
     commands.add_parser("list", help="registered stages and tasks")
+
+    def task_command(name: str, help_text: str) -> argparse.ArgumentParser:
+        sub = commands.add_parser(name, help=help_text, description=help_text[0].upper() + help_text[1:] + ".")
+        sub.add_argument("task", help="task name, e.g. cuboid_placement")
+        sub.add_argument("--root", type=Path, default=None, metavar="DIR", help="project root (default: found from cwd)")
+        return sub
+
+    task_command("modes", "table of a task's modes: key, size, share, what sets it apart, corrective action")
+    label = task_command("label", "attach a corrective action to a mode in labels/TASK.yaml")
+    label.add_argument("mode", help="mode key (see 'outcome modes TASK')")
+    label.add_argument("action", help='corrective action, e.g. "push towards the centre of the container"')
+    report = task_command("report", "write an HTML page of every mode with example scenes, for labellers")
+    report.add_argument("--out", type=Path, default=None, help="output file (default: ROOT/reports/TASK.html)")
+    report.add_argument("--examples", type=int, default=8, help="example pictures per mode (default: 8)")
     return parser
 
 
@@ -112,6 +126,16 @@ def main(argv: list[str] | None = None) -> int:
             show(args.path, out)
         elif args.command == "list":
             _list(out)
+        else:
+            from stages import commands
+
+            root = (args.root or find_root()).resolve()
+            if args.command == "modes":
+                commands.modes_command(root, args.task, out)
+            elif args.command == "label":
+                commands.label_command(root, args.task, args.mode, args.action, out)
+            elif args.command == "report":
+                commands.report_command(root, args.task, args.out, args.examples, console)
     except FactoryError as error:
         console.print(Text.assemble(("error: ", "bold red"), str(error)), soft_wrap=True)
         return EXIT_USER_ERROR

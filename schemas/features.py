@@ -13,10 +13,10 @@ from schemas.table import Column, TableSchema
 
 _I64, _F64, _BOOL = pa.int64(), pa.float64(), pa.bool_()
 
-# The columns DBSCAN clusters on, in this order (all numeric, finite).
+# The columns DBSCAN clusters on, in this order (all numeric, finite). The signed rel_x and
+# rel_y are left out: the container is symmetric, so "outside to the left" and "outside to
+# the right" are one failure mode, which rel_xy_max describes.
 CLUSTER_FEATURES = (
-    "rel_x",
-    "rel_y",
     "rel_z",
     "rel_xy_max",
     "tilt_deg",
@@ -49,3 +49,17 @@ FEATURES_V1 = TableSchema(
         Column("vertices_inside_xy", _F64, "", "share of the 8 vertices inside the container's inner XY bounds"),
     ),
 )
+
+# Words for a mode's readable key: column -> (word when the mode's mean is low, when high),
+# in priority order. A mode key is built from the first features, in this order, whose
+# standardised difference from the other failures exceeds a threshold (stages.mode_keys).
+FEATURE_WORDS = {
+    "rel_xy_max": ("inside", "outside"),
+    "max_vertex_z_above_rim_m": ("below-rim", "above-rim"),
+    "ground_contact": ("off-ground", "on-ground"),
+    "container_contacts": ("off-container", "on-container"),
+    "tilt_deg": ("flat", "tilted"),
+    "object_contacts": ("alone", "on-objects"),
+    "rel_z": ("low", "raised"),
+    "vertices_inside_xy": ("beyond-walls", "within-walls"),
+}

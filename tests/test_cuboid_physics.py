@@ -57,7 +57,7 @@ def test_cuboid_across_a_wall_fails():
     assert result.episode["status"] == "ok"
     assert row["success"] is False
     assert 0.0 < row["vertices_inside_xy"] < 1.0
-    assert "wall_px" and result.objects[0]["container_contacts"] >= 1
+    assert result.objects[0]["container_contacts"] >= 1
 
 
 def test_overlapping_releases_are_rectified():
@@ -84,7 +84,8 @@ def test_sampling_follows_spec_a1():
     assert all(abs(s.container.x_m) <= 2.0 and -math.pi <= s.container.yaw_rad < math.pi for s in scenes)
 
 
-def test_settle_reports_divergence_and_timeout():
+def test_settle_reports_divergence_and_timeout(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes MUJOCO_LOG.TXT beside the process on a NaN
     model = mujoco.MjModel.from_xml_string(
         '<mujoco><worldbody><geom type="plane" size="5 5 .1"/>'
         '<body name="b" pos="0 0 1"><freejoint/><geom type="box" size=".1 .1 .1"/></body></worldbody></mujoco>'

@@ -42,7 +42,7 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import linprog
+from scipy.optimize import OptimizeResult, linprog
 
 from pipeline.errors import InputError, StageError
 
@@ -207,7 +207,7 @@ def _solve(problem: StictionProblem, direction: FloatArray | None, with_torque: 
         b_ub[row] = cap
     cost = np.zeros(1 + n_lambda)
     cost[0] = -1.0
-    def run(t_max: float | None) -> object:
+    def run(t_max: float | None) -> OptimizeResult:
         return linprog(cost, A_ub=a_ub if len(bounded) else None, b_ub=b_ub if len(bounded) else None,
                        A_eq=a_eq, b_eq=-fixed, bounds=[(0.0, t_max)] + [(0.0, None)] * n_lambda, method="highs")
 
