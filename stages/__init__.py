@@ -6,3 +6,4 @@ from __future__ import annotations
 def load_stages() -> None:
     """Import every stage module (each registers itself with ``pipeline.stage.STAGES``)."""
     from stages import features, labels, modes, simulate  # noqa: F401
+    from stages.bandit import stage as bandit  # noqa: F401

@@ -22,6 +22,7 @@ def write_params(root: Path, **task_overrides) -> Path:
     params = yaml.safe_load((REPO / "params.yaml").read_text())
     params["tasks"]["cuboid_placement"].update({"episodes": 24, **task_overrides})
     params["simulate"]["shard_episodes"] = 8
+    params["bandit"]["runs"] = 20  # the bandit stage has its own tests; keep pipeline runs quick
     root.mkdir(parents=True, exist_ok=True)
     path = root / "params.yaml"
     path.write_text(yaml.safe_dump(params, sort_keys=False))

@@ -9,7 +9,7 @@ Numerical meaning of "the preferred mode is (not) optimal" (thesis eq. 3.14): wi
 off-nominal deviations ``Delta_i``, the OMAB-optimal action is
 ``a* = argmin_i [Delta_i - lambda 1{i = P}]``. ``deviation_optimal`` must make ``a* = P``
 (``Delta_P - lambda < min_{i != P} Delta_i``) and ``deviation_suboptimal`` must make
-``a* != P`` (``Delta_P - lambda > min_{i != P} Delta_i``); the defaults do so by -6 and
+``a* != P`` (``Delta_P - lambda > min_{i != P} Delta_i``); the defaults do so by -8 and
 +6 kJ/m. A section that breaks either is refused, since the scenario names would lie.
 """
 
@@ -58,7 +58,7 @@ class _Study(Section):
     steps: int = Field(500, ge=1, le=100_000, description="decision steps per run")
     epsilon: float = Field(0.1, ge=0.0, le=1.0, description="exploration rate of epsilon-greedy OMAB")
     alpha: float = Field(0.1, gt=0.0, lt=1.0, description="incremental-update rate of PIU / PIU-ED")
-    preference_lambda: float = Field(7.0, gt=0.0, description="lambda: deviation allowed the preferred mode (cost unit)")
+    preference_lambda: float = Field(7.0, gt=0.0, description="lambda: deviation allowed the preferred mode (cost)")
     nominal_costs: Costs = Field(default_factory=dict, min_length=2, max_length=64,
                                  description="a-priori minimum cost per action")
     preferred: str = Field("", description="operator-preferred action P (a key of nominal_costs)")

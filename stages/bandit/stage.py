@@ -10,12 +10,14 @@ thesis fig. 3.6 and on the scripted excavation substrate of sec. 3.7, and writes
   and one wide file per scenario (step, then one column per policy) for ``dvc plots``;
 - ``mobility.png``, ``excavation.png``: mean disappointment with confidence bands.
 
+Importing this module registers the stage and its ``bandit`` params section.
 Recipe: ``outcome run bandit --set bandit.runs=5000 --set bandit.mobility.noise_cv=1``.
 """
 
 from __future__ import annotations
 
 import csv
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -29,8 +31,9 @@ from pipeline.stage import STAGES, Stage, StageContext
 from schemas.bandit import EXCAVATION_SUMMARY_V1, EXCAVATION_TRACE_V1, MOBILITY_SUMMARY_V1, MOBILITY_TRACE_V1
 from stages.bandit import metrics
 from stages.bandit.environments import ExcavationEnvironment, MobilityEnvironment
-from stages.bandit.params import BanditParams
-from stages.bandit.policies import Rollout, make_policies, simulate
+from stages.bandit.params import BanditParams, ExcavationParams, MobilityParams
+from stages.bandit.policies import Policy, Rollout, make_policies, simulate
+from stages.config import SECTIONS
 
 STAGE = "bandit"
 MOBILITY_STUDY, EXCAVATION_STUDY = 0, 1  # keys of the studies' seed streams
@@ -41,7 +44,8 @@ THESIS_SEQUENCES = {  # thesis figs. 3.10 and 3.13
 LABELS = {"epsilon_greedy": "ε-greedy", "ucb1": "UCB1", "piu": "PIU", "piu_ed": "PIU-ED"}
 
 
-def _policies(env, study, params: BanditParams):
+def _policies(env: MobilityEnvironment | ExcavationEnvironment, study: MobilityParams | ExcavationParams,
+              params: BanditParams) -> list[Policy]:
     return make_policies(env.nominal, env.preferred, study.preference_lambda, study.epsilon, study.alpha,
                          params.psi, params.signal_scale)
 
@@ -63,8 +67,9 @@ def _by_run(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.swapaxes(a, 0, 1)).reshape(-1)
 
 
-def excavation_figures(env: ExcavationEnvironment, rollouts: dict[str, Rollout], params: BanditParams):
-    """Trace columns (policy, run, step order), summary rows and D curves of the excavation study."""
+def excavation_figures(env: ExcavationEnvironment, rollouts: dict[str, Rollout], params: BanditParams,
+                       ) -> tuple[dict[str, Any], list[dict[str, Any]], dict[str, tuple]]:
+    """Trace columns (policy, run, step order), summary rows and D curves (kJ/cm^3) of the excavation study."""
     e, names = params.excavation, np.array(env.actions)
     trace: dict[str, list] = {c: [] for c in EXCAVATION_TRACE_V1.column_names()}
     rows, curves = [], {}
@@ -98,7 +103,9 @@ def excavation_figures(env: ExcavationEnvironment, rollouts: dict[str, Rollout],
             "final_disappointment_mean": float(mean[-1]), "final_disappointment_lo": float(lo[-1]),
             "final_disappointment_hi": float(hi[-1]),
         })
-    columns = {k: np.concatenate(v) for k, v in trace.items()}
+    columns: dict[str, Any] = {k: np.concatenate(v) for k, v in trace.items()}
+    rates = columns["update_rate"]
+    columns["update_rate"] = pa.array(rates, mask=np.isnan(rates))  # sample-mean policies have no rate: null
     values = columns.pop("action_values")
     offsets = np.arange(0, values.size + 1, len(env.actions), dtype=np.int32)
     columns["action_values"] = pa.ListArray.from_arrays(pa.array(offsets), pa.array(values))
@@ -109,7 +116,7 @@ def _table(columns: dict[str, Any]) -> pa.Table:
     return pa.table({k: v if isinstance(v, pa.Array) else pa.array(v) for k, v in columns.items()})
 
 
-def _write_csv(path: Path, header: list[str], rows) -> None:
+def _write_csv(path: Path, header: list[str], rows: Iterable[Iterable[Any]]) -> None:
     with open(path, "w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(header)
@@ -134,7 +141,8 @@ def write_plot_data(folder: Path, study: str, curves: dict[str, dict[str, tuple]
     for scenario, by_policy in curves.items():
         path = folder / f"{study}_{scenario}.csv"
         steps = len(next(iter(by_policy.values()))[0])
-        _write_csv(path, ["step", *by_policy], ([t, *(_fmt(c[0][t]) for c in by_policy.values())] for t in range(steps)))
+        means = [c[0] for c in by_policy.values()]
+        _write_csv(path, ["step", *by_policy], ([t, *(_fmt(m[t]) for m in means)] for t in range(steps)))
         written.append(path)
     return written
 
@@ -229,15 +237,17 @@ def _report(rows: list[dict], x_rows: list[dict], params: BanditParams, final: P
         mine = [r for r in rows if r["scenario"] == scenario]
         text = ", ".join(f"{LABELS[r['policy']]} {r['final_disappointment_mean']:.0f}" for r in mine)
         if mine[0]["change_step"] is not None:
-            text += "; adapts after " + ", ".join(
-                f"{LABELS[r['policy']]} {'never' if r['adaptation_steps'] is None else r['adaptation_steps']}" for r in mine)
+            after = [("never" if r["adaptation_steps"] is None else r["adaptation_steps"]) for r in mine]
+            text += "; adapts after " + ", ".join(f"{LABELS[r['policy']]} {a}" for r, a in zip(mine, after))
         report[f"{scenario}: D (kJ/m)"] = text
     for r in x_rows:
-        verdict = "" if r["thesis_sequence"] is None else f" (thesis: {r['thesis_share']:.0%} of runs)"
+        share = r["thesis_share"]
+        verdict = "" if r["thesis_sequence"] is None else f" (the thesis's sequence in {share:.0%} of runs)"
         report[f"excavation {LABELS[r['policy']]}"] = r["sequence"].replace(",", ", ") + verdict
     report["written to"] = str(final.relative_to(root)) if final.is_relative_to(root) else str(final)
     return report
 
 
+SECTIONS.add(STAGE, BanditParams)
 STAGES.add(STAGE, Stage(STAGE, "obedient bandit: mode-selection policies on mobility and excavation studies", run,
                         needs_task=False))
