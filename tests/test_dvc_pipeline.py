@@ -41,11 +41,18 @@ def _copy_project(dest: Path) -> None:
 def test_dvc_repro_builds_the_pipeline_from_params(tmp_path):
     _copy_project(tmp_path)
     write_params(tmp_path)
+    # 24 episodes are too few for the shipped labels' modes to appear: warn on orphans.
+    params = yaml.safe_load((tmp_path / "params.yaml").read_text())
+    params["labels"]["orphans"] = "warn"
+    params["modes"]["min_samples"] = [5, 10]
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
     result = _dvc(tmp_path, "repro")
     assert result.returncode == 0, result.stdout + result.stderr
     paths = TaskPaths(tmp_path, "cuboid_placement")
     assert pq.read_table(paths.episodes_table).num_rows == 24
     assert pq.read_table(paths.features).num_rows == pq.read_table(paths.objects_table).num_rows
+    assert (paths.modes_dir / "modes.json").exists() and (paths.modes_dir / "actions.json").exists()
+    assert (tmp_path / "datasets" / "bandit" / "mobility.png").exists()
     again = _dvc(tmp_path, "repro")
     assert again.returncode == 0 and "didn't change" in again.stdout
     # A parameter change re-runs exactly the stages that depend on it.
@@ -64,9 +71,12 @@ def test_dvc_yaml_outs_are_the_stage_paths():
             expected = {
                 "simulate": [paths.episodes_dir],
                 "features": [paths.features],
+                "modes": [paths.modes_dir / "modes.parquet", paths.modes_dir / "modes.json"],
+                "labels": [paths.modes_dir / "actions.json"],
             }.get(name)
             if expected is None:
                 continue
-            outs = [REPO / str(o).replace("${item}", task) for o in stage["do"]["outs"]]
+            outs = [REPO / str(next(iter(o)) if isinstance(o, dict) else o).replace("${item}", task)
+                    for o in stage["do"]["outs"]]
             assert outs == expected, name
             assert stage["do"]["cmd"] == f"outcome run {name} --task ${{item}}"
