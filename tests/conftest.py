@@ -4,10 +4,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import shutil
+
 import pytest
 import yaml
 
 from pipeline.cli import main
+from pipeline.paths import TaskPaths
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -44,3 +47,29 @@ def outcome():
         return main([str(a) for a in args])
 
     return run
+
+
+TASK = "cuboid_placement"
+# Drops closer to the container than the thesis's 2W make both failure modes common
+# enough to cluster in a small test dataset.
+SMALL = {"episodes": 800, "drop_offset_widths": 0.75}
+SWEEP = ("--set", "modes.min_samples=[10, 20, 40]")
+
+
+def make_dataset(outcome, root: Path, seed: int) -> TaskPaths:
+    write_params(root, **SMALL)
+    assert outcome("run", "simulate", "--task", TASK, "--root", root, "--workers", "0", "--set", f"simulate.seed={seed}") == 0
+    assert outcome("run", "features", "--task", TASK, "--root", root) == 0
+    return TaskPaths(root, TASK)
+
+
+@pytest.fixture(scope="session")
+def built(tmp_path_factory):
+    """A small cuboid dataset (800 episodes) with its modes, shared by the tests (read-only)."""
+    from pipeline.cli import main
+
+    root = tmp_path_factory.mktemp("modes")
+    paths = make_dataset(lambda *a: main([str(x) for x in a]), root, seed=0)
+    assert main(["run", "modes", "--task", TASK, "--root", str(root), *SWEEP]) == 0
+    shutil.copy(Path(__file__).resolve().parents[1] / "labels" / f"{TASK}.yaml", root / "labels.yaml")
+    return paths

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -20,32 +19,7 @@ from schemas.features import FEATURES_V1
 from schemas.modes import MODES_V1
 from stages.labels import read_labels, set_label
 from stages.mode_keys import assign_keys, slug
-from tests.conftest import write_params
-
-TASK = "cuboid_placement"
-# Drops closer to the container than the thesis's 2W make both failure modes common
-# enough to cluster in a small test dataset.
-SMALL = {"episodes": 800, "drop_offset_widths": 0.75}
-SWEEP = ("--set", "modes.min_samples=[10, 20, 40]")
-
-
-def _dataset(outcome, root: Path, seed: int) -> TaskPaths:
-    write_params(root, **SMALL)
-    assert outcome("run", "simulate", "--task", TASK, "--root", root, "--workers", "0", "--set", f"simulate.seed={seed}") == 0
-    assert outcome("run", "features", "--task", TASK, "--root", root) == 0
-    return TaskPaths(root, TASK)
-
-
-@pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    """A small dataset with modes, shared by the tests of this module (read-only)."""
-    from pipeline.cli import main
-
-    root = tmp_path_factory.mktemp("modes")
-    paths = _dataset(lambda *a: main([str(x) for x in a]), root, seed=0)
-    assert main(["run", "modes", "--task", TASK, "--root", str(root), *SWEEP]) == 0
-    shutil.copy(Path(__file__).resolve().parents[1] / "labels" / f"{TASK}.yaml", root / "labels.yaml")
-    return paths
+from tests.conftest import SWEEP, TASK, make_dataset, write_params
 
 
 def _catalogue(paths: TaskPaths) -> dict:
@@ -75,7 +49,7 @@ def test_two_failure_modes_as_the_thesis_with_little_noise(built):
 @pytest.mark.slow
 def test_another_seed_keeps_every_key(built, tmp_path, outcome):
     reference = {m["key"] for m in _catalogue(built)["modes"]}
-    fresh = _dataset(outcome, tmp_path / "fresh", seed=1)
+    fresh = make_dataset(outcome, tmp_path / "fresh", seed=1)
     assert outcome("run", "modes", "--task", TASK, "--root", fresh.root, *SWEEP) == 0
     assert {m["key"] for m in _catalogue(fresh)["modes"]} == reference  # from the slugs alone
     # With the previous catalogue in place, keys are matched by centroid.
