@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
 # Install the Debian packages the project needs when the machine lacks them:
-#   libusb-1.0-0  (Open3D imports it)   libegl1 libgl1 libgomp1  (MuJoCo / Open3D / OpenCV)
+#   libusb-1.0-0                 Open3D imports it
+#   libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri libgomp1
+#                                MuJoCo's headless renderer (EGL on Mesa's CPU driver), OpenCV
+#   chromium                     the labeller's report is tested in a headless browser
 # Idempotent: does nothing when every library is already present.
 set -euo pipefail
 
@@ -10,6 +13,9 @@ have_lib "libusb-1.0.so.0" || need+=(libusb-1.0-0)
 have_lib "libEGL.so.1" || need+=(libegl1)
 have_lib "libGL.so.1" || need+=(libgl1)
 have_lib "libgomp.so.1" || need+=(libgomp1)
+have_lib "libEGL_mesa.so.0" || need+=(libegl-mesa0)
+ls /usr/lib/*/dri/swrast_dri.so >/dev/null 2>&1 || ls /usr/lib/*/dri/kms_swrast_dri.so >/dev/null 2>&1 || need+=(libgl1-mesa-dri)
+command -v chromium >/dev/null 2>&1 || need+=(chromium)
 
 if [ ${#need[@]} -eq 0 ]; then
   exit 0
