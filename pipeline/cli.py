@@ -53,7 +53,7 @@ def _parser() -> argparse.ArgumentParser:
                                description="Describe a Parquet or MCAP artefact, or every artefact in a folder.")
     show.add_argument("path", type=Path)
 
-    commands.add_parser("list", help="registered stages and tasks")
+    commands.add_parser("list", help="registered stages, tasks and models")
 
     def task_command(name: str, help_text: str) -> argparse.ArgumentParser:
         sub = commands.add_parser(name, help=help_text, description=help_text[0].upper() + help_text[1:] + ".")
@@ -109,6 +109,10 @@ def _list(console: Console) -> None:
         table.add_row("stage", name, STAGES.get(name).help)
     for name in TASKS:
         table.add_row("task", name, TASKS.get(name).doc)
+    from stages.models import MODELS
+
+    for name in MODELS:
+        table.add_row("model", name, f"{MODELS.get(name).kind}: {MODELS.get(name).doc}")
     console.print(table)
 
 

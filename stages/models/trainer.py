@@ -1,0 +1,135 @@
+"""The training loop: mini-batches, validation every epoch, early stopping, CPU or CUDA.
+
+It relies only on the registry's model interface (``forward``, ``kind``, ``input_spec``),
+so a new architecture trains without a change here.
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from rich.console import Console
+from rich.progress import Progress
+from torch import nn
+
+IGNORE_INDEX = 255
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Optimiser and stopping settings (SI-free: counts, rates)."""
+
+    epochs: int = 20
+    batch_size: int = 64
+    learning_rate: float = 2e-3
+    weight_decay: float = 1e-4
+    patience: int = 4
+    seed: int = 0
+    device: str = "cpu"
+    class_weighting: str = "sqrt_balanced"  # none | sqrt_balanced
+    flip_augment: bool = True
+
+
+@dataclass
+class TrainResult:
+    """The best epoch's weights and the per-epoch history."""
+
+    state_dict: dict
+    best_epoch: int
+    history: list[dict] = field(default_factory=list)
+    images_per_s: float = 0.0
+
+
+def class_weights(y: torch.Tensor, num_classes: int, how: str) -> torch.Tensor | None:
+    """Loss weights per class: none, or (n / (k * count))^0.5, which helps rare modes without
+    letting a handful of examples dominate."""
+    if how == "none":
+        return None
+    labels = y[y != IGNORE_INDEX].flatten()
+    counts = torch.bincount(labels, minlength=num_classes).double().clamp(min=1)
+    return ((counts.sum() / (num_classes * counts)) ** 0.5).float()
+
+
+def flip_horizontally(x: torch.Tensor, y: torch.Tensor, channels: tuple[str, ...], kind: str) -> tuple[torch.Tensor, torch.Tensor]:
+    """Mirror images left-right. A mirrored scene is as plausible as the original; the
+    horizontal gradient ``gx`` changes sign under the mirror, so it is negated."""
+    x = torch.flip(x, dims=[-1])
+    if "gx" in channels:
+        x[:, channels.index("gx")] *= -1
+    return x, (torch.flip(y, dims=[-1]) if kind == "segmenter" else y)
+
+
+def _loss(model: nn.Module, logits: torch.Tensor, y: torch.Tensor, weights: torch.Tensor | None) -> torch.Tensor:
+    return F.cross_entropy(logits, y, weight=weights, ignore_index=IGNORE_INDEX)
+
+
+@torch.inference_mode()
+def predict_logits(model: nn.Module, x: torch.Tensor, batch_size: int, device: str) -> torch.Tensor:
+    model.eval()
+    return torch.cat([model(x[i : i + batch_size].to(device)).cpu() for i in range(0, len(x), batch_size)]) if len(x) else torch.zeros(0)
+
+
+def fit(model: nn.Module, train: tuple[torch.Tensor, torch.Tensor], val: tuple[torch.Tensor, torch.Tensor],
+        config: TrainConfig, console: Console | None = None) -> TrainResult:
+    """Train ``model`` on ``train`` = (x, y); keep the weights of the epoch with the lowest validation loss."""
+    console = console or Console(stderr=True)
+    torch.manual_seed(config.seed)
+    generator = torch.Generator().manual_seed(config.seed)
+    x_train, y_train = train
+    x_val, y_val = val
+    device = config.device
+    model.to(device)
+    weights = class_weights(y_train, model.num_classes, config.class_weighting)
+    weights = weights.to(device) if weights is not None else None
+    optimiser = torch.optim.AdamW(model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
+    steps = max(1, int(np.ceil(len(x_train) / config.batch_size))) * config.epochs
+    schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=config.learning_rate, total_steps=steps)
+    channels = tuple(model.input_spec.channels)
+    best = TrainResult(copy.deepcopy(model.state_dict()), 0)
+    best_loss, stale, seen, seconds = float("inf"), 0, 0, 0.0
+    with Progress(console=console, transient=False) as progress:
+        bar = progress.add_task(f"training {model.model_name}", total=config.epochs)
+        for epoch in range(1, config.epochs + 1):
+            model.train()
+            started = time.perf_counter()
+            order = torch.randperm(len(x_train), generator=generator)
+            total = 0.0
+            for i in range(0, len(order), config.batch_size):
+                index = order[i : i + config.batch_size]
+                xb, yb = x_train[index].clone(), y_train[index]
+                if config.flip_augment:
+                    flip = torch.rand(len(index), generator=generator) < 0.5
+                    if flip.any():
+                        xb[flip], flipped = flip_horizontally(xb[flip], yb[flip], channels, model.kind)
+                        yb = yb.clone()
+                        yb[flip] = flipped
+                xb, yb = xb.to(device), yb.to(device)
+                loss = _loss(model, model(xb), yb, weights)
+                optimiser.zero_grad(set_to_none=True)
+                loss.backward()
+                optimiser.step()
+                schedule.step()
+                total += float(loss.detach()) * len(index)
+            seconds += time.perf_counter() - started
+            seen += len(order)
+            logits = predict_logits(model, x_val, 256, device)
+            val_loss = float(_loss(model, logits, y_val, weights.cpu() if weights is not None else None)) if len(x_val) else float("nan")
+            accuracy = float((logits.argmax(1) == y_val)[y_val != IGNORE_INDEX].float().mean()) if len(x_val) else float("nan")
+            best.history.append({"epoch": epoch, "train_loss": round(total / max(len(order), 1), 5),
+                                 "val_loss": round(val_loss, 5), "val_accuracy": round(accuracy, 5)})
+            progress.update(bar, advance=1, description=f"training {model.model_name}: epoch {epoch} val loss {val_loss:.4f} acc {accuracy:.3f}")
+            if val_loss < best_loss or not np.isfinite(val_loss):
+                best_loss, stale = val_loss, 0
+                best.state_dict, best.best_epoch = copy.deepcopy(model.state_dict()), epoch
+            else:
+                stale += 1
+                if stale >= config.patience:
+                    break
+    best.images_per_s = seen / seconds if seconds else 0.0
+    model.load_state_dict(best.state_dict)
+    return best

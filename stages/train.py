@@ -1,0 +1,124 @@
+"""Stage ``train``: fit the task's outcome model on its preprocessed images.
+
+Inputs: ``datasets/<task>/preprocessed/`` (network inputs and targets, schema
+``depth.preprocessed``). Outputs: ``models/<task>/model.pt`` (a checkpoint loadable with
+``torch.load(..., weights_only=True)``) and ``models/<task>/history.csv`` (a DVC plot).
+The model is ``train.models.<task>`` from the registry (``outcome list``); a classifier
+learns the judged object's mode, a segmenter the per-pixel class map. The split is 95 % /
+5 % by episode, stable as the dataset grows (:mod:`stages.models.split`).
+
+Recipe: ``outcome run train --task cuboid_placement_single --set train.epochs=5``.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+from typing import Any, Literal
+
+from pydantic import Field
+
+from pipeline.artefacts import atomic_path
+from pipeline.errors import ConfigError, StageError
+from pipeline.params import Section, params_hash
+from pipeline.provenance import file_digest
+from pipeline.stage import STAGES, Stage, StageContext
+from stages.config import SECTIONS
+
+STAGE = "train"
+PREPROCESSED = "preprocessed"
+
+
+class TrainParams(Section):
+    """``train``: which model each task trains, and how."""
+
+    models: dict[str, str] = Field(
+        {"cuboid_placement": "unet_small", "cuboid_placement_single": "cnn_small"},
+        description="task -> registered model name",
+    )
+    model_kwargs: dict[str, dict[str, Any]] = Field({}, description="task -> keyword arguments of the model builder")
+    epochs: int = Field(12, ge=1, le=1000)
+    batch_size: int = Field(64, ge=1, le=4096)
+    learning_rate: float = Field(2e-3, gt=0.0, le=1.0)
+    weight_decay: float = Field(1e-4, ge=0.0, le=1.0)
+    patience: int = Field(3, ge=1, le=1000, description="epochs without a better validation loss before stopping")
+    validation_share: float = Field(0.05, gt=0.0, lt=1.0, description="share of episodes held out (SPEC A7: 5 %)")
+    split_seed: int = Field(0, ge=0)
+    seed: int = Field(0, ge=0, description="seed of initialisation, shuffling and augmentation")
+    device: Literal["auto", "cpu", "cuda"] = "auto"
+    threads: int = Field(0, ge=0, le=256, description="torch CPU threads (0: one per core)")
+    class_weighting: Literal["none", "sqrt_balanced"] = "sqrt_balanced"
+    flip_augment: bool = True
+
+
+SECTIONS.add(STAGE, TrainParams)
+
+
+def resolve_device(name: str) -> str:
+    import torch
+
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ConfigError("train.device = 'cuda' but no CUDA device is available; use 'auto' or 'cpu'")
+    return "cuda" if name == "auto" and torch.cuda.is_available() else ("cpu" if name == "auto" else name)
+
+
+def chosen_model(params: TrainParams, task: str) -> str:
+    from stages.models import MODELS
+
+    if task not in params.models:
+        raise ConfigError(f"train.models has no entry for task {task!r}; set train.models.{task}=MODEL "
+                          f"(models: {', '.join(MODELS.names())})")
+    return MODELS.get(params.models[task]) and params.models[task]
+
+
+def run(ctx: StageContext) -> dict[str, Any]:
+    import torch
+
+    from stages.models import MODELS, InputSpec, create_model
+    from stages.models.checkpoint import save_checkpoint
+    from stages.models.data import PreprocessedDataset
+    from stages.models.split import validation_mask
+    from stages.models.trainer import TrainConfig, fit
+
+    params: TrainParams = ctx.params.train
+    name = chosen_model(params, ctx.task)
+    kind = MODELS.get(name).kind
+    device = resolve_device(params.device)
+    torch.set_num_threads(params.threads or os.cpu_count() or 1)
+    folder = ctx.paths.dataset / PREPROCESSED
+    data = PreprocessedDataset(folder, target="image" if kind == "classifier" else "pixels")
+    if len(data) < 2:
+        raise StageError(f"{folder}: {len(data)} usable images; a {kind} needs at least two")
+    val = torch.from_numpy(validation_mask(data.episodes, params.validation_share, params.split_seed))
+    if val.all() or not val.any():
+        raise StageError(f"{folder}: the {params.validation_share:.0%} split leaves one side empty ({len(data)} images)")
+    spec = InputSpec(channels=data.channels, height=data.x.shape[-2], width=data.x.shape[-1])
+    kwargs = params.model_kwargs.get(ctx.task, {})
+    model = create_model(name, num_classes=len(data.classes), input_spec=spec, **kwargs)
+    config = TrainConfig(params.epochs, params.batch_size, params.learning_rate, params.weight_decay, params.patience,
+                         params.seed, device, params.class_weighting, params.flip_augment)
+    result = fit(model, (data.x[~val], data.y[~val]), (data.x[val], data.y[val]), config, ctx.console)
+    out = ctx.paths.models_dir
+    out.mkdir(parents=True, exist_ok=True)
+    save_checkpoint(
+        out / "model.pt", model.cpu(), data.classes, kwargs,
+        params=params.model_dump(mode="json"), params_hash=params_hash(params), task=ctx.task,
+        data={str(folder.relative_to(ctx.root)): file_digest(folder)},
+        history=result.history, best_epoch=result.best_epoch, train_images_per_s=round(result.images_per_s, 1),
+        images={"train": int((~val).sum()), "validation": int(val.sum())},
+    )
+    with atomic_path(out / "history.csv") as tmp, open(tmp, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(result.history[0]))
+        writer.writeheader()
+        writer.writerows(result.history)
+    last = result.history[result.best_epoch - 1]
+    return {
+        "model": f"{name} ({kind})", "classes": ", ".join(data.classes), "device": device,
+        "images": f"{int((~val).sum())} train, {int(val.sum())} validation",
+        "best epoch": f"{result.best_epoch} of {len(result.history)}",
+        "validation loss": last["val_loss"], "validation accuracy": last["val_accuracy"],
+        "training images/s": round(result.images_per_s, 1), "written to": str(out / "model.pt"),
+    }
+
+
+STAGES.add(STAGE, Stage(STAGE, "train the task's outcome model (registry: outcome list)", run))

@@ -1,0 +1,128 @@
+"""The model registry, training, checkpoints and evaluation on small synthetic image sets."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pytest
+import torch
+
+from pipeline.artefacts import write_parquet
+from pipeline.errors import InputError
+from pipeline.provenance import Provenance
+from schemas.depth import CLASSES_V1, PREPROCESSED_V1
+from stages.models import InputSpec, create_model, list_models
+from stages.models.checkpoint import load_checkpoint, save_checkpoint
+from stages.models.data import PreprocessedDataset
+from stages.models.split import validation_mask
+from stages.models.trainer import flip_horizontally
+from tests.conftest import write_params
+
+MODES = ["success", "inside-above-rim", "outside-below-rim"]
+
+
+@pytest.mark.parametrize("name", list_models())
+def test_every_registered_model_runs_on_its_input_spec(name):
+    spec = InputSpec(height=64, width=64)
+    model = create_model(name, num_classes=4, input_spec=spec).eval()
+    with torch.inference_mode():
+        out = model(torch.randn(2, len(spec.channels), spec.height, spec.width))
+    assert torch.isfinite(out).all()
+    assert out.shape == ((2, 4) if model.kind == "classifier" else (2, 4, 64, 64))
+    assert model.input_spec == spec and model.num_classes == 4
+
+
+def test_unknown_model_suggests_names():
+    from pipeline.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="Did you mean 'cnn_small'"):
+        create_model("cnn_smal", num_classes=2)
+
+
+def test_split_is_five_percent_and_stable_as_data_grows():
+    small, large = validation_mask(np.arange(2000), 0.05, 0), validation_mask(np.arange(8000), 0.05, 0)
+    assert np.array_equal(small, large[:2000])
+    assert 0.04 < large.mean() < 0.06
+    assert not np.array_equal(large, validation_mask(np.arange(8000), 0.05, 1))
+
+
+def test_flip_negates_the_horizontal_gradient():
+    x = torch.arange(2 * 3 * 2 * 2, dtype=torch.float32).reshape(2, 3, 2, 2)
+    flipped, _ = flip_horizontally(x.clone(), torch.zeros(2, dtype=torch.long), ("gx", "gy", "magnitude"), "classifier")
+    assert torch.equal(flipped[:, 0], -torch.flip(x[:, 0], dims=[-1]))
+    assert torch.equal(flipped[:, 1], torch.flip(x[:, 1], dims=[-1]))
+
+
+def synthetic_preprocessed(folder: Path, n: int, size: int = 32, seed: int = 0) -> None:
+    """Images whose mode is where a bright square sits (left, middle, right); masks to match."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for episode in range(n):
+        mode = episode % 3
+        x = rng.normal(0, 0.1, (3, size, size)).astype("<f4")
+        mode_map = np.zeros((size, size), np.uint8)
+        mode_map[size // 4 :, :] = 1  # "container" band
+        c0 = 2 + mode * (size // 3)
+        x[:, 10:18, c0 : c0 + 6] += 0.8
+        mode_map[10:18, c0 : c0 + 6] = 2 + mode
+        rows.append({"episode": episode, "input": x.tobytes(), "input_shape": [3, size, size], "input_dtype": "<f4",
+                     "channels": "gx,gy,magnitude", "mode_map": mode_map.tobytes(), "mode_map_shape": [size, size],
+                     "image_class": 2 + mode, "image_mode": MODES[mode], "n_objects": 1, "crop_u_px": 0, "crop_v_px": 0,
+                     "crop_width_px": size, "crop_height_px": size, "valid_share": 1.0})
+    provenance = Provenance("", 0, "preprocess", "test")
+    write_parquet(folder / "shard-00000.parquet", pa.Table.from_pylist(rows), PREPROCESSED_V1, provenance)
+    classes = pa.table({"class_index": [0, 1, 2, 3, 4], "name": ["background", "container", *MODES],
+                        "kind": ["background", "container", "mode", "mode", "mode"], "placements": [0, 0, n // 3, n // 3, n // 3]})
+    write_parquet(folder / "classes.parquet", classes, CLASSES_V1, provenance)
+
+
+@pytest.fixture
+def synthetic_root(tmp_path):
+    write_params(tmp_path)
+    for task in ("cuboid_placement_single", "cuboid_placement"):
+        synthetic_preprocessed(tmp_path / "datasets" / task / "preprocessed", 600)
+    return tmp_path
+
+
+def test_dataset_reads_images_and_pixel_targets(synthetic_root):
+    folder = synthetic_root / "datasets" / "cuboid_placement" / "preprocessed"
+    images = PreprocessedDataset(folder, target="image")
+    assert len(images) == 600 and images.classes == MODES and images.channels == ("gx", "gy", "magnitude")
+    x, y = images[4]
+    assert x.shape == (3, 32, 32) and x.dtype == torch.float32 and int(y) == 1
+    pixels = PreprocessedDataset(folder, target="pixels")
+    assert pixels.classes[:2] == ["background", "container"] and pixels[0][1].shape == (32, 32)
+
+
+@pytest.mark.parametrize(("task", "key", "floor"), [("cuboid_placement_single", "top1_accuracy", 0.95),
+                                                     ("cuboid_placement", "presence_accuracy", 0.9)])
+def test_train_and_evaluate_stages(synthetic_root, outcome, task, key, floor):
+    common = ["--root", synthetic_root, "--set", "train.epochs=10", "--set", "train.validation_share=0.2", "--set", "train.threads=1",
+              "--set", "train.learning_rate=0.01", "--set", "train.batch_size=32",
+              "--set", "train.device=cpu"]
+    assert outcome("run", "train", "--task", task, *common) == 0
+    checkpoint = synthetic_root / "models" / task / "model.pt"
+    payload = torch.load(checkpoint, map_location="cpu", weights_only=True)
+    assert payload["model_name"] == ("cnn_small" if task.endswith("single") else "unet_small")
+    assert payload["input_spec"]["channels"] == ["gx", "gy", "magnitude"] and payload["params"]["epochs"] == 10
+    assert list(payload["data"]) == [f"datasets/{task}/preprocessed"]
+    assert outcome("run", "evaluate", "--task", task, "--root", synthetic_root) == 0
+    metrics = json.loads((synthetic_root / "models" / task / "metrics.json").read_text())
+    assert metrics["validation"][key] >= floor
+    assert 0 < metrics["inference_ms_per_image_1_core"] < 1000
+    card = (synthetic_root / "models" / task / "MODEL_CARD.md").read_text()
+    assert "inference" in card and payload["model_name"] in card
+    assert (synthetic_root / "models" / task / "confusion.csv").read_text().startswith("actual,predicted,count")
+
+
+def test_checkpoint_of_another_preprocessing_version_is_refused(tmp_path):
+    model = create_model("cnn_small", num_classes=2, input_spec=InputSpec(preprocessing_version=0, height=32, width=32))
+    save_checkpoint(tmp_path / "old.pt", model, ["a", "b"], {})
+    with pytest.raises(InputError, match="preprocessing version 0"):
+        load_checkpoint(tmp_path / "old.pt")
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(InputError, match="not a readable"):
+        load_checkpoint(tmp_path / "junk.pt")
