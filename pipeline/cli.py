@@ -68,6 +68,17 @@ def _parser() -> argparse.ArgumentParser:
     report = task_command("report", "write an HTML page of every mode with example scenes, for labellers")
     report.add_argument("--out", type=Path, default=None, help="output file (default: ROOT/reports/TASK.html)")
     report.add_argument("--examples", type=int, default=8, help="example pictures per mode (default: 8)")
+    predict = commands.add_parser("predict", help="mode probabilities and corrective action of a depth image",
+                                  description="Classify a depth image with a trained model and print the corrective action.")
+    predict.add_argument("model", type=Path, help="checkpoint, e.g. models/cuboid_placement_single/model.pt")
+    predict.add_argument("image", type=Path, help="16-bit PNG depth (see --scale) or .npy of metres")
+    predict.add_argument("--scale", type=float, default=0.001, help="metres per PNG unit (default 0.001: millimetres)")
+    predict.add_argument("--intrinsics", default=None, metavar="FX,FY,CX,CY",
+                         help="camera intrinsics in pixels (default: the training camera's)")
+    predict.add_argument("--crop", default=None, metavar="U,V,W,H", help="crop in image pixels (default: centred)")
+    predict.add_argument("--labels", type=Path, default=None, help="labels file (default: ROOT/labels/TASK.yaml)")
+    predict.add_argument("--root", type=Path, default=None, metavar="DIR")
+    predict.add_argument("--json", action="store_true", help="print one JSON object")
     return parser
 
 
@@ -130,6 +141,12 @@ def main(argv: list[str] | None = None) -> int:
             show(args.path, out)
         elif args.command == "list":
             _list(out)
+        elif args.command == "predict":
+            from stages.predict import predict, print_prediction
+
+            root = (args.root or find_root()).resolve()
+            result = predict(args.model, args.image, args.scale, args.intrinsics, args.crop, args.labels, root)
+            print_prediction(result, args.json, out)
         else:
             from stages import commands
 

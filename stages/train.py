@@ -106,6 +106,10 @@ def run(ctx: StageContext) -> dict[str, Any]:
         data={str(folder.relative_to(ctx.root)): file_digest(folder)},
         history=result.history, best_epoch=result.best_epoch, train_images_per_s=round(result.images_per_s, 1),
         images={"train": int((~val).sum()), "validation": int(val.sum())},
+        # what outcome predict needs to turn a raw depth image into this model's input
+        preprocess=ctx.params.preprocess.model_dump(mode="json"),
+        plane_removal=ctx.params.render.plane_params(ctx.task).model_dump(mode="json"),
+        intrinsics=ctx.params.render.intrinsics.model_dump(mode="json"),
     )
     with atomic_path(out / "history.csv") as tmp, open(tmp, "w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(result.history[0]))

@@ -7,9 +7,10 @@ Any ML engineer can use it without the rest of the pipeline::
     x, y = data[0]          # x: float32 (channels, H, W) in [-1, 1]; y: class index (int64)
     data.classes            # class names; the image classes are the modes
 
-``target="image"`` gives the judged object's mode (frames with exactly one judged object;
-noise placements are left out), ``target="pixels"`` the per-pixel class map (int64 H x W,
-255 = ignore) for segmentation, over every frame.
+``target="image"`` gives the judged object's mode (frames with exactly one judged object),
+``target="pixels"`` the per-pixel class map (int64 H x W, 255 = ignore) for segmentation,
+over every frame. DBSCAN's outliers (``noise``) are no mode: images of a noise placement
+are left out, and noise pixels are ignored.
 """
 
 from __future__ import annotations
@@ -24,7 +25,8 @@ from torch.utils.data import Dataset
 
 from pipeline.artefacts import read_parquet
 from pipeline.errors import SchemaError
-from schemas.depth import CLASS_FIRST_MODE, CLASSES_V1, PREPROCESSED_V1
+from schemas.depth import CLASS_FIRST_MODE, CLASS_IGNORE, CLASSES_V1, PREPROCESSED_V1
+from schemas.modes import NOISE
 
 CLASSES_FILE = "classes.parquet"
 
@@ -56,8 +58,14 @@ class PreprocessedDataset(Dataset):
         frames, classes = read_preprocessed(Path(folder))
         self.target = target
         names = classes.sort_by("class_index").column("name").to_pylist()
+        noise = names.index(NOISE) if NOISE in names else None
+        if noise is not None and noise != len(names) - 1:
+            raise SchemaError(f"{folder}: expected the noise class last in classes.parquet, found it at {noise}")
+        names = names[:noise]
         if target == "image":
             frames = frames.filter(pc.is_valid(frames.column("image_class")))
+            if noise is not None:
+                frames = frames.filter(pc.not_equal(frames.column("image_class"), noise))
             # classifier classes are the modes only: class index - CLASS_FIRST_MODE
             self.classes = names[CLASS_FIRST_MODE:]
             self.y = torch.as_tensor(frames.column("image_class").to_numpy() - CLASS_FIRST_MODE, dtype=torch.int64)
@@ -65,7 +73,10 @@ class PreprocessedDataset(Dataset):
             self.classes = names
             maps = b"".join(v.as_py() for v in frames.column("mode_map"))
             h, w = frames.column("mode_map_shape")[0].as_py() if frames.num_rows else (1, 1)
-            self.y = torch.as_tensor(np.frombuffer(maps, np.uint8).reshape(-1, h, w).astype(np.int64))
+            y = np.frombuffer(maps, np.uint8).reshape(-1, h, w).astype(np.int64)
+            if noise is not None:
+                y[y == noise] = CLASS_IGNORE
+            self.y = torch.as_tensor(y)
         self.episodes = frames.column("episode").to_numpy()
         self.channels = tuple(frames.column("channels")[0].as_py().split(",")) if frames.num_rows else ()
         self.x = torch.from_numpy(_decode_inputs(frames).copy())

@@ -1,0 +1,148 @@
+"""``outcome predict MODEL IMAGE``: the mode of a depth image and its corrective action.
+
+The image goes through the preprocessing the model was trained on, read from the
+checkpoint: ground-plane removal (when the task's training data had it), heights above
+the fitted ground plane as a B-bit bitmap, the crop, the resize and the Sobel channels.
+A real camera's pose is not known, so the tabletop frame comes from the RANSAC plane fit
+itself (height = signed distance from the dominant plane). The crop is ``--crop U,V,W,H``
+in image pixels (for example around the container), else the centred square of the frame.
+
+Images: a 16-bit PNG with ``--scale`` metres per unit (default 0.001, millimetres; TUM
+frames use 0.0002), 0 = no depth; or a ``.npy`` array of metres, NaN = no depth.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from pipeline.errors import InputError
+from pipeline.paths import TaskPaths
+from stages.depth.bitmap import BitmapParams, Crop, cut, intensity_from_mm, resize
+from stages.depth.camera import Intrinsics
+from stages.depth.kinect import to_millimetres_u16
+from stages.depth.planes import PlaneRemovalParams, fit_plane, plane_distance
+from stages.depth.sobel import network_channels
+from stages.labels import read_labels
+
+
+def load_depth(path: Path, scale: float) -> np.ndarray:
+    """Depth in metres (float32, NaN = none) from a 16-bit PNG or a ``.npy`` array."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{path}: no such file")
+    if path.suffix.lower() == ".npy":
+        try:
+            depth = np.load(path, allow_pickle=False)
+        except ValueError as error:
+            raise InputError(f"{path}: not a readable .npy array ({error})") from None
+        if depth.ndim != 2 or not np.issubdtype(depth.dtype, np.floating):
+            raise InputError(f"{path}: expected a 2-D float array of metres, found {depth.dtype} {depth.shape}")
+        depth = depth.astype(np.float32)
+        depth[~(depth > 0)] = np.nan
+    else:
+        image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        if image is None:
+            raise InputError(f"{path}: not an image (expected a 16-bit PNG of depth or a .npy of metres)")
+        if image.ndim != 2 or image.dtype != np.uint16:
+            raise InputError(f"{path}: expected a single-channel 16-bit depth image, found {image.dtype} {image.shape}")
+        depth = image.astype(np.float32) * np.float32(scale)
+        depth[image == 0] = np.nan
+    if not np.isfinite(depth).any():
+        raise InputError(f"{path}: the image holds no valid depth (all zero or NaN)")
+    return depth
+
+
+def parse_crop(text: str | None, shape: tuple[int, int], aspect: float) -> Crop:
+    """``U,V,W,H`` pixels, or the centred crop of the output's aspect (width / height)."""
+    if text:
+        try:
+            u, v, w, h = (int(p) for p in text.split(","))
+        except ValueError:
+            raise InputError(f"--crop {text!r}: expected U,V,WIDTH,HEIGHT in pixels") from None
+        if w <= 0 or h <= 0:
+            raise InputError(f"--crop {text!r}: width and height must be positive")
+        return Crop(u, v, w, h)
+    height, width = shape
+    h = min(height, int(width / aspect))
+    w = int(h * aspect)
+    return Crop((width - w) // 2, (height - h) // 2, w, h)
+
+
+def model_input(depth_m: np.ndarray, intrinsics: Intrinsics, meta: dict[str, Any], crop_text: str | None) -> np.ndarray:
+    """The (channels, H, W) float32 input the checkpoint's model expects."""
+    plane_params = PlaneRemovalParams(**meta["plane_removal"])
+    plane = fit_plane(depth_m, intrinsics, plane_params.model_copy(update={"enabled": True}))
+    depth = depth_m.copy()
+    if plane_params.enabled:
+        depth[np.abs(plane_distance(depth_m, intrinsics, plane)) <= plane_params.distance_threshold_m] = np.nan
+    # The tabletop frame from the plane: height = n . p + d (unit normal towards the camera).
+    camera_to_world = np.eye(4)
+    camera_to_world[2, :3], camera_to_world[2, 3] = plane[:3], plane[3]
+    bitmap = BitmapParams(**meta["preprocess"]["bitmap"])
+    height, width = bitmap.output_px
+    crop = parse_crop(crop_text, depth.shape, width / height)
+    window = cut(to_millimetres_u16(depth), crop)
+    image = intensity_from_mm(window, camera_to_world, intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy,
+                              (crop.u, crop.v), bitmap)
+    third = meta["input_spec"]["channels"][2]
+    return network_channels(resize(image, bitmap), bitmap.bit_depth, third)
+
+
+def predict(model_path: Path, image_path: Path, scale: float, intrinsics_text: str | None, crop: str | None,
+            labels_path: Path | None, root: Path) -> dict[str, Any]:
+    """Mode probabilities and corrective actions for one depth image."""
+    import torch
+
+    from stages.models.checkpoint import load_checkpoint
+
+    model, meta = load_checkpoint(model_path)
+    depth = load_depth(image_path, scale)
+    given = {} if intrinsics_text is None else _intrinsics(intrinsics_text)
+    intrinsics = Intrinsics(**{**meta["intrinsics"], "width": depth.shape[1], "height": depth.shape[0], **given})
+    x = torch.from_numpy(model_input(depth, intrinsics, meta, crop))[None]
+    with torch.inference_mode():
+        probabilities = torch.softmax(model(x), dim=1)[0].numpy()
+    labels_path = labels_path or TaskPaths(root, meta["task"]).labels
+    labels = read_labels(labels_path)
+    classes = meta["classes"]
+    modes = classes if meta["kind"] == "classifier" else classes[2:]
+    unknown = [m for m in modes if m not in labels]
+    if len(unknown) == len(modes) and labels:
+        raise InputError(f"{labels_path}: none of the model's modes ({', '.join(modes)}) has a label; "
+                         f"are these the labels of another task? (the model is for {meta['task']})")
+    if meta["kind"] == "classifier":
+        scores = {c: float(p) for c, p in zip(classes, probabilities)}
+    else:  # a segmenter: each mode's share of the pixels labelled as some mode
+        labels_map = probabilities.argmax(0)
+        counts = np.array([(labels_map == i).sum() for i in range(len(classes))], dtype=float)[2:]
+        scores = {c: float(n / counts.sum()) if counts.sum() else 0.0 for c, n in zip(modes, counts)}
+    best = max(scores, key=scores.get)
+    return {"model": str(model_path), "task": meta["task"], "kind": meta["kind"], "image": str(image_path),
+            "probabilities": scores, "mode": best, "action": labels.get(best), "labels": str(labels_path)}
+
+
+def _intrinsics(text: str) -> dict[str, float]:
+    try:
+        fx, fy, cx, cy = (float(p) for p in text.split(","))
+    except ValueError:
+        raise InputError(f"--intrinsics {text!r}: expected FX,FY,CX,CY in pixels") from None
+    return {"fx": fx, "fy": fy, "cx": cx, "cy": cy}
+
+
+def print_prediction(result: dict[str, Any], as_json: bool, console) -> None:
+    if as_json:
+        print(json.dumps(result))
+        return
+    from rich.table import Table
+
+    word = "probability" if result["kind"] == "classifier" else "share of mode pixels"
+    table = Table("mode", word, "corrective action", title=f"{result['image']} ({result['task']}, {result['kind']})")
+    for mode, p in sorted(result["probabilities"].items(), key=lambda kv: -kv[1]):
+        table.add_row(mode, f"{p:.3f}", "")
+    console.print(table)
+    console.print(f"most likely: [bold]{result['mode']}[/] -> {result['action'] or 'UNLABELLED'}")
