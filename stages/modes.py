@@ -77,6 +77,12 @@ def _previous(path: Path, features: list[str], scaler: StandardScaler) -> tuple[
     return keys, scaler.transform(centroids) if len(keys) else centroids, "matched to the previous catalogue"
 
 
+def _difference(z: np.ndarray, inside: np.ndarray) -> np.ndarray:
+    """Standardised mean of the members minus that of the other failures (all, if none)."""
+    rest = z[~inside].mean(axis=0) if (~inside).any() else 0.0
+    return z[inside].mean(axis=0) - rest
+
+
 def _write_plots(modes_dir: Path, curves: dict[int, np.ndarray], records: list[dict]) -> None:
     with atomic_path(modes_dir / "k_distance.csv") as tmp, open(tmp, "w", newline="") as handle:
         writer = csv.writer(handle)
@@ -131,18 +137,15 @@ def run(ctx: StageContext) -> dict[str, Any]:
         prev_keys, prev_z, how = _previous(paths.modes_dir / "modes.json", features, scaler)
         clusters = sorted(np.unique(labels[labels >= 0]), key=lambda c: (-(labels == c).sum(), c))
         centroids_z = np.array([z[labels == c].mean(axis=0) for c in clusters])
-        slugs = []
-        for c in clusters:
-            inside = labels == c
-            diff = (z[inside].mean(axis=0) - z[~inside].mean(axis=0)) if (~inside).any() else z[inside].mean(axis=0)
-            slugs.append(slug(dict(zip(features, diff)), task.feature_words, params.key_min_difference))
+        # What sets each mode apart: its mean minus the other failures' mean, in sd.
+        diffs = [_difference(z, labels == c) for c in clusters]
+        slugs = [slug(dict(zip(features, d)), task.feature_words, params.key_min_difference) for d in diffs]
         keys, key_changes = assign_keys(centroids_z, slugs, prev_keys, prev_z, params.match_max_distance, {SUCCESS, NOISE})
         changes = {"how": how, **key_changes.as_dict()}
-        for c, key, centroid_z in zip(clusters, keys, centroids_z):
+        for c, key, centroid_z, diff in zip(clusters, keys, centroids_z, diffs):
             inside = labels == c
             members = failures[inside]
             mode_of[members] = key
-            diff = (z[inside].mean(axis=0) - z[~inside].mean(axis=0)) if (~inside).any() else z[inside].mean(axis=0)
             order = np.argsort(np.linalg.norm(z[inside] - centroid_z, axis=1), kind="stable")[: params.exemplars]
             modes.append({
                 "key": key, "size": int(inside.sum()),
