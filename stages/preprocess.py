@@ -1,0 +1,264 @@
+"""Stage ``preprocess``: network inputs and targets from the depth frames (SPEC A5, A6).
+
+Reads ``datasets/<task>/depth/frames-*.parquet``, ``datasets/<task>/features.parquet`` and,
+when it exists, ``datasets/<task>/modes/modes.parquet``. For every frame flagged ``ok``:
+heights in the tabletop frame -> B-bit bitmap, crop around the container, resize
+(:mod:`stages.depth.bitmap`), then Sobel channels normalised about half the bit depth
+(:mod:`stages.depth.sobel`). Targets: the mode map (each object's pixels take its
+placement's class, container and background are classes of their own) and the image's
+class where exactly one object is judged.
+
+Class layout (``classes.parquet``): 0 background (nothing, ground, removed plane),
+1 container, then the modes from 2: ``success`` first, the failure modes in key order,
+``noise`` (DBSCAN outliers) last; 255 marks pixels to ignore (an object without a
+judged placement). Without ``modes/modes.parquet`` (the modes stage has not run) the
+targets fall back to the instructor's rule, classes ``success`` and ``failure`` from
+``features.parquet``; the summary says which source was used.
+
+Writes ``datasets/<task>/preprocessed/``: ``shard-NNNNN.parquet`` per depth shard
+(:data:`schemas.depth.PREPROCESSED_V1`) and ``classes.parquet`` (:data:`schemas.depth.CLASSES_V1`).
+
+Recipe: ``outcome run preprocess --task cuboid_placement``.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import cv2
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+from pydantic import Field
+
+from pipeline.artefacts import check_schema, read_parquet, read_provenance, staged_dir, write_parquet
+from pipeline.errors import SchemaError
+from pipeline.mcap_io import write_bytes_atomic
+from pipeline.params import Section, params_hash
+from pipeline.provenance import Provenance, file_digest
+from pipeline.runner import Shard, run_shards
+from pipeline.stage import STAGES, Stage, StageContext
+from schemas.depth import (
+    CLASS_BACKGROUND, CLASS_CONTAINER, CLASS_FIRST_MODE, CLASS_IGNORE, CLASSES_V1, DEPTH_DIR, FLAG_OK, FRAMES_V1,
+    MASK_CONTAINER, MASK_FIRST_OBJECT, MASK_GROUND, PREPROCESSED_DIR, PREPROCESSED_V1,
+)
+from stages.config import SECTIONS
+from stages.depth.bitmap import BitmapParams, crop_around, cut, intensity_from_mm, resize
+from stages.depth.sobel import CHANNEL_NAMES, network_channels
+from stages.depth_mcap import parquet_bytes, worker_setup
+from stages.tasks import TASKS
+
+STAGE = "preprocess"
+FALLBACK_CLASSES = ("success", "failure")
+
+
+class PreprocessParams(Section):
+    """``preprocess``: the bitmap and crop, and the third input channel."""
+
+    bitmap: BitmapParams = BitmapParams()
+    third_channel: Literal["magnitude", "depth"] = Field(
+        "magnitude", description="Sobel magnitude (default) or the raw bitmap (SPEC A6 variant)")
+
+
+SECTIONS.add(STAGE, PreprocessParams)
+
+
+@dataclass(frozen=True, eq=False)
+class DepthShard(Shard):
+    """One frames file, with the class index of every object of its episodes (255: not judged).
+
+    The file's bytes travel with the shard (read on the client), so workers need no
+    shared file system.
+    """
+
+    name: str = ""
+    data: bytes = b""
+    classes: tuple = ()  # ((episode, (class of object 0, ...)), ...)
+
+    def describe(self) -> str:
+        return f"shard {self.index} ({self.name})"
+
+
+def mode_names(modes: list[str]) -> list[str]:
+    """Class names of the modes: ``success`` first, failure keys sorted, ``noise`` last."""
+    unique = set(modes)
+    failures = sorted(unique - {"success", "noise"})
+    return [m for m in ("success",) if m in unique] + failures + [m for m in ("noise",) if m in unique]
+
+
+def placement_modes(paths, task) -> tuple[dict[tuple[int, int], str], list[str], str, dict[str, str]]:
+    """Mode of every judged placement, the mode class names, the source and input hashes."""
+    features = read_parquet(paths.features, task.features_schema).select(["episode", "object", "success"])
+    inputs = {paths.features: file_digest(paths.features)}
+    modes_table = paths.modes_dir / "modes.parquet"
+    if modes_table.exists():
+        from schemas.modes import MODES_V1  # only when the modes stage has run
+
+        table = read_parquet(modes_table, MODES_V1).select(["episode", "object", "mode"]).to_pylist()
+        inputs[modes_table] = file_digest(modes_table)
+        judged = {(r["episode"], r["object"]) for r in features.to_pylist()}
+        modes = {(r["episode"], r["object"]): r["mode"] for r in table if (r["episode"], r["object"]) in judged}
+        return modes, mode_names(list(modes.values())), "modes/modes.parquet", inputs
+    modes = {(r["episode"], r["object"]): FALLBACK_CLASSES[0] if r["success"] else FALLBACK_CLASSES[1]
+             for r in features.to_pylist()}
+    return modes, list(FALLBACK_CLASSES), "features.parquet success (no modes/modes.parquet yet)", inputs
+
+
+def preprocess_frame(frame: dict, depth_mm: np.ndarray, mask: np.ndarray, lut: np.ndarray,
+                     params: PreprocessParams) -> dict:
+    """Inputs and targets of one ``ok`` frame.
+
+    Args:
+        frame: The frame's scalar columns of :data:`FRAMES_V1` (intrinsics, pose, box).
+        depth_mm: Its (height, width) uint16 depth in millimetres, 0 = none.
+        mask: Its (height, width) uint8 instance mask.
+        lut: (256,) uint8 instance id -> class index of this episode.
+        params: The bitmap and channel parameters.
+
+    Returns:
+        The columns of :data:`PREPROCESSED_V1` except the image-level target.
+    """
+    bitmap = params.bitmap
+    crop = crop_around((frame["container_u_min_px"], frame["container_v_min_px"],
+                        frame["container_u_max_px"], frame["container_v_max_px"]), bitmap)
+    window = cut(depth_mm, crop)
+    world_to_camera = np.asarray(frame["world_to_camera"], dtype=np.float64).reshape(4, 4)
+    camera_to_world = np.eye(4)  # the rigid inverse: [R^T, -R^T t]
+    camera_to_world[:3, :3] = world_to_camera[:3, :3].T
+    camera_to_world[:3, 3] = -world_to_camera[:3, :3].T @ world_to_camera[:3, 3]
+    image = intensity_from_mm(window, camera_to_world, frame["fx"], frame["fy"], frame["cx"], frame["cy"],
+                              (crop.u, crop.v), bitmap)
+    inputs = network_channels(resize(image, bitmap), bitmap.bit_depth, params.third_channel)
+    mode_map = resize(cv2.LUT(cut(mask, crop), lut), bitmap, labels=True)
+    return {
+        "episode": frame["episode"], "input": inputs.astype("<f4", copy=False).tobytes(), "input_shape": list(inputs.shape), "input_dtype": "<f4",
+        "channels": ",".join(CHANNEL_NAMES[params.third_channel]),
+        "mode_map": mode_map.tobytes(), "mode_map_shape": list(mode_map.shape),
+        "n_objects": frame["n_objects"], "crop_u_px": crop.u, "crop_v_px": crop.v,
+        "crop_width_px": crop.width, "crop_height_px": crop.height,
+        "valid_share": float(np.count_nonzero(window)) / window.size,
+    }
+
+
+def _lut(object_classes: tuple[int, ...]) -> np.ndarray:
+    """Instance id -> class index for one episode (uint8, 256 entries)."""
+    lut = np.full(256, CLASS_IGNORE, dtype=np.uint8)
+    lut[:MASK_FIRST_OBJECT] = CLASS_BACKGROUND
+    lut[MASK_CONTAINER] = CLASS_CONTAINER
+    lut[MASK_GROUND] = CLASS_BACKGROUND
+    lut[MASK_FIRST_OBJECT:MASK_FIRST_OBJECT + len(object_classes)] = object_classes
+    return lut
+
+
+def _images(column: pa.ChunkedArray, dtype: str, shape: tuple[int, int]) -> list[np.ndarray]:
+    """Zero-copy numpy views of a binary column's images, chunk by chunk (no copies, no bytes)."""
+    size = np.dtype(dtype).itemsize * shape[0] * shape[1]
+    images = []
+    for chunk in column.chunks:
+        offsets = np.frombuffer(chunk.buffers()[1], dtype=np.int32)[chunk.offset:chunk.offset + len(chunk) + 1]
+        if np.any(np.diff(offsets) != size):
+            raise SchemaError(f"{column.type} column: expected every image to be {shape[0]}x{shape[1]} {dtype}, "
+                              "found images of other sizes")
+        data = chunk.buffers()[2]
+        images.extend(np.frombuffer(data, dtype=dtype, count=shape[0] * shape[1], offset=int(o)).reshape(shape)
+                      for o in offsets[:-1])
+    return images
+
+
+def preprocess_shard(shard: DepthShard, params: PreprocessParams, class_names: tuple[str, ...],
+                     provenance: Provenance) -> tuple[bytes, dict[str, Any]]:
+    """Preprocess one frames file on a worker: its Parquet bytes and its counts."""
+    worker_setup()  # one OpenCV thread; malloc fit for image-sized arrays
+    table = pq.read_table(pa.BufferReader(shard.data))
+    frames = table.drop_columns(["depth_mm", "mask"]).to_pylist()
+    flags = Counter(f["flag"] for f in frames)
+    shape = (frames[0]["height"], frames[0]["width"]) if frames else (0, 0)
+    # Views of every frame, flagged ones included: skipping them costs nothing, while
+    # filtering the table first would copy every image.
+    depths = _images(table.column("depth_mm"), "<u2", shape)
+    masks = _images(table.column("mask"), "u1", shape)
+    classes = dict(shard.classes)
+    rows = []
+    for frame, depth_mm, mask in zip(frames, depths, masks):
+        if frame["flag"] != FLAG_OK:
+            continue
+        object_classes = classes.get(frame["episode"], ())
+        record = preprocess_frame(frame, depth_mm, mask, _lut(object_classes), params)
+        single = len(object_classes) == 1 and object_classes[0] != CLASS_IGNORE
+        record["image_class"] = int(object_classes[0]) if single else None
+        record["image_mode"] = class_names[object_classes[0]] if single else None
+        rows.append(record)
+    out = pa.Table.from_pylist(rows, schema=PREPROCESSED_V1.arrow())
+    counts = {"flags": flags, "images": out.num_rows, "labelled": out.num_rows - out.column("image_class").null_count,
+              "valid_share": out.column("valid_share").to_pylist()}
+    return parquet_bytes(out, PREPROCESSED_V1, provenance), counts
+
+
+def _depth_shards(files: list[Path], modes: dict, class_index: dict[str, int]) -> list[DepthShard]:
+    """One shard per frames file, with the class of every object of its episodes."""
+    shards, start = [], 0
+    for i, path in enumerate(files):
+        check_schema(path, read_provenance(path), FRAMES_V1)
+        ids = pq.read_table(path, columns=["episode", "n_objects"]).to_pylist()
+        classes = tuple((r["episode"], tuple(class_index[modes[(r["episode"], o)]] if (r["episode"], o) in modes
+                                             else CLASS_IGNORE for o in range(r["n_objects"]))) for r in ids)
+        shards.append(DepthShard(i, start, start + len(ids), path.name, path.read_bytes(), classes))
+        start += len(ids)
+    return shards
+
+
+def run(ctx: StageContext) -> dict[str, Any]:
+    """Preprocess every depth shard of ``ctx.task``; returns the readable summary."""
+    task = TASKS.get(ctx.task)
+    params: PreprocessParams = ctx.params.preprocess
+    paths = ctx.paths
+    depth_dir = paths.dataset / DEPTH_DIR
+    if not depth_dir.is_dir():
+        raise SchemaError(f"{depth_dir}: depth frames not found; run 'outcome run render --task {ctx.task}' first")
+    files = sorted(depth_dir.glob("frames-*.parquet"))  # none when no episode ended 'ok'
+    modes, names, source, inputs = placement_modes(paths, task)
+    class_names = ("background", "container", *names)
+    class_index = {name: CLASS_FIRST_MODE + i for i, name in enumerate(names)}
+    shards = _depth_shards(files, modes, class_index)
+    # sha256 of the bytes already read: what file_digest would compute, without a second read.
+    inputs.update({depth_dir / s.name: hashlib.sha256(s.data).hexdigest() for s in shards})
+    provenance = Provenance(schema="", schema_version=0, stage=STAGE, params_hash=params_hash(params),
+                            inputs={str(p.relative_to(ctx.root)): d for p, d in inputs.items()})
+    work = functools.partial(preprocess_shard, params=params, class_names=class_names, provenance=provenance)
+    out_dir = paths.dataset / PREPROCESSED_DIR
+    flags: Counter = Counter()
+    images = labelled = 0
+    valid: list[float] = []
+    with staged_dir(out_dir) as out:
+        for shard, (data, counts) in run_shards(work, shards, ctx.runner, f"preprocess {ctx.task}", ctx.console):
+            write_bytes_atomic(out / f"shard-{shard.index:05d}.parquet", data)
+            flags.update(counts["flags"])
+            images += counts["images"]
+            labelled += counts["labelled"]
+            valid.extend(counts["valid_share"])
+        per_mode = Counter(modes.values())
+        classes = pa.table({
+            "class_index": list(range(len(class_names))), "name": list(class_names),
+            "kind": ["background", "container"] + ["mode"] * len(names),
+            "placements": [0, 0] + [per_mode[n] for n in names],
+        })
+        write_parquet(out / "classes.parquet", classes, CLASSES_V1, provenance)
+    return {
+        "images": images,
+        **{f"skipped {flag}": n for flag, n in sorted(flags.items()) if flag != FLAG_OK},
+        "images with an image-level target": labelled,
+        "classes": len(class_names),
+        "targets from": source,
+        "valid-pixel share in the crops": round(float(np.mean(valid)), 4) if valid else 0.0,
+        "input": f"{len(CHANNEL_NAMES[params.third_channel])} x {params.bitmap.output_px[0]} x "
+                 f"{params.bitmap.output_px[1]} float32 ({','.join(CHANNEL_NAMES[params.third_channel])})",
+        "written to": str(out_dir),
+    }
+
+
+STAGES.add(STAGE, Stage(STAGE, "bitmaps, Sobel channels and mode targets from the depth frames", run))
