@@ -3,8 +3,8 @@
 By default a stage starts a :class:`dask.distributed.LocalCluster` of processes, one per
 core and one thread each (MuJoCo and numpy work stay single-threaded). ``--scheduler
 ADDRESS`` or the ``DASK_SCHEDULER_ADDRESS`` environment variable runs the same stage on
-an existing cluster instead. ``--workers 0`` runs the shards in this process, for
-debugging with a plain traceback.
+an existing cluster instead. ``--workers 0`` (or ``OUTCOME_WORKERS=0``) runs the shards
+in this process, for debugging with a plain traceback.
 
 Determinism: an episode's randomness depends only on (global seed, task, episode index)
 (:func:`episode_rng`), never on the shard or worker that runs it, and results are put
@@ -31,6 +31,7 @@ from pipeline.errors import ConfigError, StageError
 R = TypeVar("R")
 
 SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
+WORKERS_ENV = "OUTCOME_WORKERS"  # default worker count when --workers is not given (0: in-process)
 
 
 @dataclass(frozen=True)
@@ -87,7 +88,13 @@ class RunnerOptions:
 
     def resolved_workers(self) -> int:
         if self.workers is None:
-            return os.cpu_count() or 1
+            text = os.environ.get(WORKERS_ENV, "")
+            if not text:
+                return os.cpu_count() or 1
+            try:
+                return max(0, int(text))
+            except ValueError:
+                raise ConfigError(f"{WORKERS_ENV}={text!r}: expected a worker count (0: in-process)") from None
         if self.workers < 0:
             raise ConfigError(f"--workers {self.workers}: expected 0 (in-process) or a positive count")
         return self.workers

@@ -36,6 +36,7 @@ class EvaluateParams(Section):
 
     presence_min_pixels: int = Field(20, ge=1, le=100_000, description="pixels a predicted mode needs to count as present")
     timing_runs: int = Field(50, ge=5, le=10_000, description="timed single-image inferences (median reported)")
+    robust_seed: int = Field(1, ge=0, le=2**31 - 1, description="render.seed of the second synthetic test set")
 
 
 SECTIONS.add(STAGE, EvaluateParams)

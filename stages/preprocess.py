@@ -214,10 +214,14 @@ def _depth_shards(files: list[Path], modes: dict, class_index: dict[str, int]) -
 
 def run(ctx: StageContext) -> dict[str, Any]:
     """Preprocess every depth shard of ``ctx.task``; returns the readable summary."""
+    return preprocess_from(ctx, ctx.paths.dataset / DEPTH_DIR, ctx.paths.dataset / PREPROCESSED_DIR)
+
+
+def preprocess_from(ctx: StageContext, depth_dir: Path, out_dir: Path) -> dict[str, Any]:
+    """Preprocess the depth shards in ``depth_dir`` of ``ctx.task`` into ``out_dir``."""
     task = TASKS.get(ctx.task)
     params: PreprocessParams = ctx.params.preprocess
     paths = ctx.paths
-    depth_dir = paths.dataset / DEPTH_DIR
     if not depth_dir.is_dir():
         raise SchemaError(f"{depth_dir}: depth frames not found; run 'outcome run render --task {ctx.task}' first")
     files = sorted(depth_dir.glob("frames-*.parquet"))  # none when no episode ended 'ok'
@@ -230,7 +234,6 @@ def run(ctx: StageContext) -> dict[str, Any]:
     provenance = Provenance(schema="", schema_version=0, stage=STAGE, params_hash=params_hash(params),
                             inputs={str(p.relative_to(ctx.root)): d for p, d in inputs.items()})
     work = functools.partial(preprocess_shard, params=params, class_names=class_names, provenance=provenance)
-    out_dir = paths.dataset / PREPROCESSED_DIR
     flags: Counter = Counter()
     images = labelled = 0
     valid: list[float] = []

@@ -239,12 +239,20 @@ def _shards(episodes: pa.Table, objects: pa.Table, size: int) -> list[FrameShard
 
 def run(ctx: StageContext) -> dict[str, Any]:
     """Render every 'ok' episode of ``ctx.task``; returns the readable summary."""
+    return render_into(ctx, ctx.params.render, ctx.paths.dataset / DEPTH_DIR)
+
+
+def render_into(ctx: StageContext, params: RenderParams, out_dir, keep_episodes=None) -> dict[str, Any]:
+    """Render the 'ok' episodes of ``ctx.task`` (only ``keep_episodes`` when given) into ``out_dir``."""
     task = TASKS.get(ctx.task)
-    params: RenderParams = ctx.params.render
     seed = ctx.params.simulate.seed
     paths = ctx.paths
     episodes = read_parquet(paths.episodes_table, task.episode_schema)
     objects = read_parquet(paths.objects_table, task.object_schema)
+    if keep_episodes is not None:
+        kept = pa.array(sorted(keep_episodes), pa.int64())
+        episodes = episodes.filter(pc.is_in(episodes.column("episode"), kept))
+        objects = objects.filter(pc.is_in(objects.column("episode"), kept))
     provenance = Provenance(
         schema="", schema_version=0, stage=STAGE, params_hash=params_hash(params, {"seed": seed}),
         inputs={str(p.relative_to(ctx.root)): file_digest(p) for p in (paths.episodes_table, paths.objects_table)},
@@ -252,7 +260,6 @@ def run(ctx: StageContext) -> dict[str, Any]:
     shards = _shards(episodes, objects, params.shard_episodes)
     work = functools.partial(render_shard, task_name=ctx.task, params=params, physics=ctx.params.simulate.physics,
                              seed=seed, provenance=provenance)
-    out_dir = paths.dataset / DEPTH_DIR
     summaries: dict[int, pa.Table] = {}
     with staged_dir(out_dir) as out:
         for shard, (frames, mcap, summary) in run_shards(work, shards, ctx.runner, f"render {ctx.task}", ctx.console):

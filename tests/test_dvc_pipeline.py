@@ -21,7 +21,10 @@ COPIED = ("pipeline", "stages", "schemas", "labels", "dvc.yaml", ".dvcignore", "
 
 def _dvc(cwd: Path, *args: str) -> subprocess.CompletedProcess:
     bin_dir = Path(sys.executable).parent
-    env = {**os.environ, "PATH": f"{bin_dir}{os.pathsep}{os.environ['PATH']}", "DVC_NO_ANALYTICS": "1"}
+    # In-process shards: a dask cluster per stage would cost more than these tiny stages
+    # (the runner's own tests use real clusters).
+    env = {**os.environ, "PATH": f"{bin_dir}{os.pathsep}{os.environ['PATH']}", "DVC_NO_ANALYTICS": "1",
+           "OUTCOME_WORKERS": "0"}
     return subprocess.run([str(bin_dir / "dvc"), *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
 
 

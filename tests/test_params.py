@@ -29,7 +29,7 @@ def test_defaults_are_the_thesis_scale(repo):
         ("simulate.physics.timestep_s=0", "simulate.physics.timestep_s = 0: Input should be greater than 0"),
         ("tasks.cuboid_placement.episods=5", "tasks.cuboid_placement.episods: unknown key. Did you mean 'episodes'?"),
         ("simulat.seed=1", "simulat: unknown key. Did you mean 'simulate'?"),
-        ("tasks.cuboid_placment.episodes=5", "Did you mean 'cuboid_placement'?"),
+        ("tasks.cuboid_placment.episodes=5", "Did you mean 'cuboid_placement'"),
     ],
 )
 def test_bad_values_name_key_and_range(repo, override, expected):

@@ -1,7 +1,7 @@
 """The model registry, after timm: builder functions registered by name, one factory.
 
-An architecture is one module with a builder decorated by :func:`register_model`; the
-trainer only calls :func:`create_model` and relies on the narrow interface below, so a
+An architecture is one module with a builder decorated by :func:`register_model`, listed
+in :data:`ARCHITECTURES`; the trainer only calls :func:`create_model` and relies on the narrow interface below, so a
 new architecture never touches the trainer:
 
 - ``forward(x)``: classifiers give logits (N, classes); segmenters logits (N, classes, H, W);
@@ -13,6 +13,7 @@ new architecture never touches the trainer:
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -59,6 +60,16 @@ class ModelEntry:
 
 MODELS: Registry[ModelEntry] = Registry("model")
 
+# The modules that define architectures; importing each registers its builders.
+ARCHITECTURES = ("stages.models.resnet", "stages.models.segmenter", "stages.models.small_cnn")
+
+
+def load_architectures() -> Registry[ModelEntry]:
+    """Import every architecture module (registering its models) and return the registry."""
+    for module in ARCHITECTURES:
+        importlib.import_module(module)
+    return MODELS
+
 
 def register_model(kind: str) -> Callable[[Callable[..., nn.Module]], Callable[..., nn.Module]]:
     """Register a builder ``fn(num_classes, input_spec, **kwargs) -> nn.Module`` under its name."""
@@ -74,7 +85,7 @@ def register_model(kind: str) -> Callable[[Callable[..., nn.Module]], Callable[.
 
 def create_model(name: str, num_classes: int, input_spec: InputSpec | None = None, **kwargs: Any) -> nn.Module:
     """Build the registered model ``name``; keyword arguments set to None keep the model's defaults."""
-    entry = MODELS.get(name)
+    entry = load_architectures().get(name)
     kwargs = {k: v for k, v in kwargs.items() if v is not None}  # a None from params never overrides a default
     model = entry.builder(num_classes=num_classes, input_spec=input_spec or InputSpec(), **kwargs)
     model.kind = entry.kind
@@ -83,4 +94,5 @@ def create_model(name: str, num_classes: int, input_spec: InputSpec | None = Non
 
 
 def list_models(kind: str | None = None) -> list[str]:
-    return [n for n in MODELS.names() if kind is None or MODELS.get(n).kind == kind]
+    models = load_architectures()
+    return [n for n in models.names() if kind is None or models.get(n).kind == kind]
