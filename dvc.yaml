@@ -1,9 +1,11 @@
 # The pipeline. Every command is `outcome run STAGE --task TASK`; every knob is in params.yaml.
-# Paths here mirror pipeline/paths.py (tests/test_dvc_contract.py checks that they agree).
+# Paths here mirror pipeline/paths.py (tests/test_dvc_pipeline.py checks that they agree).
+vars:
+  - cuboid_tasks: [cuboid_placement, cuboid_placement_single]
+
 stages:
   simulate:
-    foreach:
-      - cuboid_placement
+    foreach: ${cuboid_tasks}
     do:
       cmd: outcome run simulate --task ${item}
       deps:
@@ -20,8 +22,7 @@ stages:
         - datasets/${item}/episodes
 
   features:
-    foreach:
-      - cuboid_placement
+    foreach: ${cuboid_tasks}
     do:
       cmd: outcome run features --task ${item}
       deps:
@@ -36,8 +37,7 @@ stages:
         - datasets/${item}/features.parquet
 
   modes:
-    foreach:
-      - cuboid_placement
+    foreach: ${cuboid_tasks}
     do:
       cmd: outcome run modes --task ${item}
       deps:
@@ -65,8 +65,7 @@ stages:
             template: bar_horizontal
 
   labels:
-    foreach:
-      - cuboid_placement
+    foreach: ${cuboid_tasks}
     do:
       cmd: outcome run labels --task ${item}
       deps:
@@ -88,6 +87,197 @@ stages:
       - bandit
     outs:
       - datasets/bandit
+
+  render:
+    foreach: ${cuboid_tasks}
+    do:
+      cmd: outcome run render --task ${item}
+      deps:
+        - datasets/${item}/episodes
+        - pipeline
+        - schemas/depth.py
+        - stages/render.py
+        - stages/depth_mcap.py
+        - stages/depth
+        - stages/tasks
+      params:
+        - render
+        - simulate.seed
+      outs:
+        - datasets/${item}/depth
+
+  preprocess:
+    foreach: ${cuboid_tasks}
+    do:
+      cmd: outcome run preprocess --task ${item}
+      deps:
+        - datasets/${item}/depth
+        - datasets/${item}/features.parquet
+        - datasets/${item}/modes/modes.parquet
+        - pipeline
+        - schemas/depth.py
+        - stages/preprocess.py
+        - stages/depth_mcap.py
+        - stages/depth/bitmap.py
+        - stages/depth/sobel.py
+      params:
+        - preprocess
+      outs:
+        - datasets/${item}/preprocessed
+
+  # The second synthetic test set: the validation episodes from other views, other noise.
+  render_robust:
+    foreach: ${cuboid_tasks}
+    do:
+      cmd: outcome run render_robust --task ${item}
+      deps:
+        - datasets/${item}/episodes
+        - pipeline
+        - schemas/depth.py
+        - stages/render.py
+        - stages/robust.py
+        - stages/depth
+      params:
+        - render
+        - simulate.seed
+        - evaluate.robust_seed
+        - train.validation_share
+        - train.split_seed
+      outs:
+        - datasets/${item}/depth_robust
+
+  preprocess_robust:
+    foreach: ${cuboid_tasks}
+    do:
+      cmd: outcome run preprocess_robust --task ${item}
+      deps:
+        - datasets/${item}/depth_robust
+        - datasets/${item}/features.parquet
+        - datasets/${item}/modes/modes.parquet
+        - stages/preprocess.py
+        - stages/robust.py
+      params:
+        - preprocess
+      outs:
+        - datasets/${item}/preprocessed_robust
+
+  train:
+    foreach: ${cuboid_tasks}
+    do:
+      cmd: outcome run train --task ${item}
+      deps:
+        - datasets/${item}/preprocessed
+        - stages/train.py
+        - stages/models
+      params:
+        - train
+        - preprocess
+        - render.plane_removal
+        - render.intrinsics
+      outs:
+        - models/${item}/model.pt
+      plots:
+        - models/${item}/history.csv:
+            x: epoch
+            y: val_loss
+
+  evaluate:
+    foreach: ${cuboid_tasks}
+    do:
+      cmd: outcome run evaluate --task ${item}
+      deps:
+        - models/${item}/model.pt
+        - datasets/${item}/preprocessed
+        - datasets/${item}/preprocessed_robust
+        - stages/evaluate.py
+        - stages/models
+      params:
+        - evaluate.presence_min_pixels
+        - evaluate.timing_runs
+      outs:
+        - models/${item}/MODEL_CARD.md:
+            cache: false
+      metrics:
+        - models/${item}/metrics.json:
+            cache: false
+      plots:
+        - models/${item}/confusion.csv:
+            template: confusion
+            x: predicted
+            y: actual
+            cache: false
+
+  # Pile stiction labels (SPEC B): one task, so no foreach.
+  simulate_piles:
+    cmd: outcome run simulate --task piles
+    deps:
+      - pipeline
+      - schemas/piles.py
+      - stages/config.py
+      - stages/simulate.py
+      - stages/trajectory_mcap.py
+      - stages/tasks
+    params:
+      - simulate
+      - tasks.piles
+    outs:
+      - datasets/piles/episodes
+
+  stiction:
+    cmd: outcome run stiction --task piles
+    deps:
+      - datasets/piles/episodes
+      - pipeline
+      - schemas/stiction.py
+      - stages/stiction
+      - stages/stiction_stage.py
+      - stages/tasks
+    params:
+      - stiction
+      - simulate.physics
+    outs:
+      - datasets/piles/stiction.parquet
+
+  pile_perception:
+    cmd: outcome run pile_perception --task piles
+    deps:
+      - datasets/piles/episodes
+      - datasets/piles/stiction.parquet
+      - pipeline
+      - stages/depth
+      - stages/pile_perception.py
+      - stages/pile_singulation.py
+      - stages/stiction
+      - stages/stiction_stage.py
+    params:
+      - pile_perception
+      - stiction
+      - simulate.physics
+    outs:
+      - datasets/piles/perception.parquet
+
+  stiction_plots:
+    cmd: outcome run stiction_plots --task piles
+    deps:
+      - datasets/piles/episodes
+      - datasets/piles/stiction.parquet
+      - stages/stiction
+      - stages/stiction_plots.py
+    params:
+      - stiction_plots
+      - stiction
+      - simulate.physics
+    plots:
+      - datasets/piles/plots/manifold.csv:
+          template: scatter
+          x: azimuth_deg
+          y: distance_n
+      - datasets/piles/plots/bound_vs_true.csv:
+          template: scatter
+          x: true_force_n
+          y: bound_n
+      - datasets/piles/plots/manifold.png
+      - datasets/piles/plots/bound_vs_true.png
 
 plots:   # files inside the bandit out folder (listed here, not as stage plots, so outs do not overlap)
   - datasets/bandit/plots/mobility_stationary_optimal.csv:

@@ -52,6 +52,30 @@ tasks:
     drop_offset_widths: 2.0          # offset ~ U([-2W, 2W]^2) from the container centre
     orientation_rad: [0.0, 3.141592653589793]   # roll, pitch, yaw ~ U([0, pi]^3)
     release_clearance_m: 0.05
+  piles:                     # SPEC B / thesis ch. 5: heavy objects dropped one by one into a loose pile
+    episodes: 200            # piles (stiction benchmark: all labelled, pull tests included, in < 5 min on 2 cores)
+    n_objects: [3, 8]        # n ~ U{3..8}
+    shapes: [box, beam, cylinder, pipe, crate]   # each object's shape ~ U(shapes)
+    mass_kg: [1.0, 30.0]     # log m ~ U(log 1, log 30) kg, then clipped to keep the density in range
+    density_kg_m3: [150.0, 8000.0]   # foam-filled plastic to steel
+    mu: [0.3, 0.9]           # per object; MuJoCo gives a contact the larger of its two coefficients
+    ground_mu: [0.4, 0.8]    # per pile
+    rolling_friction_m: 0.01 # cylinders and pipes (MuJoCo condim 6): without it they roll forever
+    pile_radius_m: [0.0, 0.15]       # drop points ~ uniform in a disc of radius R ~ U(...)
+    release_clearance_m: 0.02        # each object released this far above the pile so far
+    drop_settle_s: 1.0       # longest settle between two drops
+    box_size_m: [0.12, 0.35]         # sides ~ U(...)^3
+    beam_length_m: [0.5, 0.9]
+    beam_section_m: [0.06, 0.12]
+    cylinder_radius_m: [0.05, 0.14]
+    cylinder_length_m: [0.12, 0.5]
+    pipe_radius_m: [0.07, 0.15]      # outer radius; 10 box staves
+    pipe_length_m: [0.3, 0.8]
+    pipe_wall_m: [0.02, 0.035]
+    crate_size_m: [0.25, 0.45]       # open-topped: floor and four walls
+    crate_height_m: [0.15, 0.3]
+    crate_wall_m: [0.02, 0.03]
+    max_wall_share: 0.3      # a wall is at most this share of the outer size
 
 bandit:                      # SPEC C / thesis ch. 3: obedient multi-armed bandit studies
   seed: 0                    # root seed; each study, scenario and stream is spawned from it
@@ -96,3 +120,145 @@ bandit:                      # SPEC C / thesis ch. 3: obedient multi-armed bandi
     crust_rgb: [250.6, 252.2, 252.6]           # ROI colour before the break (fig. 3.11 left)
     sand_rgb: [240.1, 241.4, 241.1]            # and after (fig. 3.11 right)
     sequence_length: 4       # leading modes compared with thesis figs. 3.10 and 3.13
+
+render:                      # synthetic Kinect v1 depth of every 'ok' episode's final scene (SPEC A5)
+  shard_episodes: 100        # episodes per shard: one frames-NNNNN.parquet + .mcap each
+  seed: 0                    # camera + sensor streams; another value: other views and noise, same episodes
+  intrinsics:                # Kinect v1 depth camera; cx, cy left out: the image centre
+    width: 640
+    height: 480
+    fx: 580.0
+    fy: 580.0
+  viewpoint:                 # per episode, from episode_rng(seed, "<task>.camera", episode)
+    distance_m: [1.0, 1.6]   # from the look-at point (container centre at mid-height)
+    elevation_deg: [45.0, 75.0]    # above the horizontal (90 = straight down)
+    azimuth_deg: [-180.0, 180.0]   # about world z, from the container's x axis
+    target_jitter_m: 0.05    # look-at point + U([-j, j]^3)
+  kinect:                    # sensor model (stages/depth/kinect.py): every effect switchable
+    projector_shadow: true
+    disparity_noise: true
+    quantise_disparity: true
+    regional_field: true
+    lateral_jitter: true
+    edge_dropout: true
+    thin_dropout: true
+    range_limits: true
+    grazing_limit: true
+    baseline_m: 0.075        # projector-camera baseline (Khoshelham & Elberink 2012)
+    disparity_focal_px: 580.0
+    subpixel_step_px: 0.125  # 1/8 px disparity steps (Konolige & Mihelich)
+    sigma_z0_m: 0.0012       # Nguyen et al. 2012: sigma_z = 0.0012 + 0.0019 (z - 0.4)^2 m
+    sigma_z_quad_m: 0.0019
+    sigma_z_ref_m: 0.4
+    min_white_fraction: 0.25
+    regional_sigma_px: 0.04  # low-frequency regional field, disparity px
+    regional_cell_px: 32
+    lateral_sigma_px: 0.75
+    edge_window_px: 5
+    edge_threshold_px: 1.0
+    edge_dropout_prob: 0.5
+    thin_window_px: 5
+    thin_threshold_px: 1.0
+    thin_dropout_prob: 0.8
+    min_range_m: 0.5
+    max_range_m: 6.0
+    max_incidence_deg: 75.0
+  plane_removal:             # RANSAC ground plane (SPEC A5); applied to the tasks below only
+    enabled: true
+    distance_threshold_m: 0.012  # below the container's 2 cm floor, above the noise near it
+    ransac_n: 3
+    iterations: 100          # the ground is most of a frame: 100 hypotheses suffice, then LS refits
+    seed: 0
+    max_fit_points: 3000
+    refine_iterations: 3
+  plane_removal_tasks: [cuboid_placement, cuboid_placement_single]   # the A1 scenes
+  raycast_step_px: 3         # coarse rays every 3 px, exact rays at edges (stages/depth/raycast.py)
+  max_depth_m: 10.0          # ideal depth beyond this = nothing hit
+  min_valid_pixels: 500      # fewer measured pixels: frame flagged 'sees_nothing'
+  point_cloud_stride_px: 4   # MCAP point cloud of every 4th pixel; 0 = none
+
+preprocess:                  # network inputs and targets (SPEC A5, A6)
+  bitmap:
+    bit_depth: 8             # B: heights -> intensities 0 .. 2^B - 1
+    z_range_m: [0.0, 0.6]    # tabletop-frame height mapped to 0 .. 2^B - 1 (clipped)
+    crop_margin: 0.15        # crop = container box + 15 % of its size on each side
+    output_px: [128, 128]    # network input (height, width)
+  third_channel: magnitude   # magnitude (Sobel, default) or depth (raw bitmap, the A3 variant)
+
+train:                       # outcome models (stages/models: outcome list shows the registry)
+  models:                    # task -> registered model
+    cuboid_placement: unet_small          # pixel-wise modes + container + background (MultiNet role)
+    cuboid_placement_single: cnn_small    # one judged cuboid per image: a classifier
+  model_kwargs: {}           # task -> keyword arguments of the model's builder
+  epochs: 12
+  batch_size: 64
+  learning_rate: 0.002
+  weight_decay: 0.0001
+  patience: 3                # epochs without a better validation loss before stopping
+  validation_share: 0.05     # SPEC A7: 95 % train / 5 % validation, by episode
+  split_seed: 0
+  seed: 0
+  device: auto               # auto: CUDA when present, else CPU
+  threads: 0                 # torch CPU threads; 0 = one per core
+  class_weighting: sqrt_balanced
+  flip_augment: true         # mirror images left-right (gx changes sign)
+
+evaluate:
+  presence_min_pixels: 20    # a predicted mode counts as present from this many pixels
+  timing_runs: 50            # single-image CPU inferences timed (median reported)
+  robust_seed: 1             # render.seed of the second synthetic test set
+
+stiction:                    # SPEC B: extraction vector of every pile object, checked by a MuJoCo pull test
+  seed: 0                    # pile e perturbs from SeedSequence(seed, "<task>.stiction", e)
+  shard_piles: 10            # piles per dask task (changes no table byte)
+  directions: 32             # Fibonacci extraction directions of the manifold
+  repeats: 1                 # perturbed samples per direction
+  sigma_mass: 0.1            # relative std of every mass and load (thesis fig. 5.6)
+  sigma_mu: 0.05             # std of every friction coefficient
+  sigma_angle_rad: 0.05      # std of every contact normal's tilt
+  sharing: lever             # a load with several supports: lever | equal | full (stages/stiction/graph.py)
+  side_tolerance: 0.05       # |n_z| below this: a side contact, the higher COM rests on the lower
+  near_contact_m: 0.01       # pairs this close (not touching) are graph edges too: a pull meets them
+  bound_sigmas: 2.0          # bound = extraction force + 2 std
+  gpis:                      # GP implicit surface over the perturbed samples
+    length_scale: 1.2        # RBF length, units of the median sample distance
+    noise: 0.2               # potential variance at the samples: fit the mean, not the scatter
+    offset: 0.5
+    optimize: false
+    refine: local            # closest point: sample rays, then two rings about the best (nelder-mead | none)
+  grasp:                     # W_g^c at the top grasp (stages/stiction_stage.py: top_grasp)
+    max_force_n: 150.0
+    max_torque_nm: 15.0
+  pull:                      # ground truth (stages/tasks/pile_pull.py)
+    hold_s: 0.5              # each force level held this long from rest
+    threshold_m: 0.005       # COM displacement that counts as moved
+    tolerance: 0.01          # final force bracket, relative
+    max_factor: 4.0          # forces tried: start (the bound) / 64 .. start * 4
+    min_factor: 0.015625
+
+pile_perception:             # SPEC B: the same labels from a noisy depth image, as a robot would
+  seed: 0                    # camera pose and sensor noise from SeedSequence(seed, "<task>.perception", e)
+  shard_piles: 10
+  width_px: 320              # Kinect v1 field of view at half resolution (f = 290 px)
+  height_px: 240
+  distance_m: [1.3, 1.8]     # camera from the pile centre
+  elevation_deg: [50.0, 80.0]
+  azimuth_deg: [-180.0, 180.0]
+  plane_threshold_m: 0.015   # RANSAC ground plane: points this close are ground
+  voxel_m: 0.012             # singulation voxel grid
+  cluster_eps_m: 0.03        # DBSCAN radius (Open3D)
+  min_points: 60             # voxels a candidate needs
+  concave_tolerance: 0.15    # LCCP-like split at concave creases
+  density_kg_m3: 600.0       # assumed: mass = convex hull volume x density
+  assumed_mu: 0.5            # assumed at every contact
+  adjacency_m: 0.03          # candidates this close touch
+  ground_contact_m: 0.03     # a candidate this close to the plane stands on it
+  sigma_mass: 0.3            # perception is less sure than the simulation truth
+  sigma_mu: 0.15
+  sigma_angle_rad: 0.15
+
+stiction_plots:              # one object's manifold (PNG, DVC plot) and bound against true force
+  episode: -1                # -1: the first pile's object with the most loads
+  object: -1
+  directions: 400
+  cap_factor: 3.0            # never-moving directions drawn at 3 x the median distance

@@ -29,6 +29,8 @@ def write_params(root: Path, **task_overrides) -> Path:
     # Small and quick everywhere else too: the stages have tests of their own.
     params["train"].update({"epochs": 2, "threads": 1, "validation_share": 0.25})
     params["evaluate"]["timing_runs"] = 5
+    if "piles" in params["tasks"]:
+        params["tasks"]["piles"]["episodes"] = 2
     params["bandit"]["runs"] = 20  # the bandit stage has its own tests; keep pipeline runs quick
     root.mkdir(parents=True, exist_ok=True)
     path = root / "params.yaml"
