@@ -223,6 +223,12 @@ def _solve(problem: StictionProblem, direction: FloatArray | None, with_torque: 
         res = run(big)
         if res.status == 0 and res.x[0] >= 0.999 * big:
             return math.inf
+        if res.status == 2:
+            # Still infeasible even at t = 0: the rest check's friction polygons (any tangent)
+            # held the object, the ones turned to this direction cannot, as both are inscribed
+            # in the cone and differ by up to 1 - cos(pi/K). Such an object is on the edge of
+            # sliding: it breaks free at once.
+            return 0.0
     if res.status != 0:
         raise StageError(f"stiction linear programme failed: {res.message}")
     return max(0.0, float(res.x[0]))
