@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import pyarrow as pa
 
-from schemas.table import Column, McapProfile, TableSchema
+from schemas.table import SIMULATED_EPISODE_COLUMNS, Column, McapProfile, TableSchema
 
 _I64, _F64, _STR, _BOOL = pa.int64(), pa.float64(), pa.string(), pa.bool_()
 _LIST_I64 = pa.list_(pa.int64())
@@ -35,13 +35,7 @@ PILE_EPISODES_V1 = TableSchema(
     version=1,
     doc="One row per simulated pile: seed, sampled pile parameters and how the settle ended.",
     columns=(
-        Column("episode", _I64, "", "episode (pile) index within the task (0-based)"),
-        Column("seed", _I64, "", "global seed of the simulate stage"),
-        Column("episode_seed", _I64, "", "63-bit state drawn from SeedSequence(seed, task, episode)"),
-        Column("status", _STR, "", "ok | diverged (NaN state) | left_world | timeout (no rest)"),
-        Column("settle_time_s", _F64, "s", "simulated time until every body came to rest (or the limit)"),
-        Column("sim_steps", _I64, "", "physics steps taken"),
-        Column("n_objects", _I64, "", "number of objects dropped"),
+        *SIMULATED_EPISODE_COLUMNS,
         Column("ground_mu", _F64, "", "Coulomb friction coefficient of the ground geom"),
         Column("rolling_friction_m", _F64, "m", "rolling friction of cylinder and pipe geoms (MuJoCo condim 6)"),
         Column("pile_radius_m", _F64, "m", "drop positions ~ uniform in a disc of this radius about the origin"),

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import pyarrow as pa
 
-from schemas.table import Column, McapProfile, TableSchema
+from schemas.table import SIMULATED_EPISODE_COLUMNS, Column, McapProfile, TableSchema
 
 _I64, _F64, _STR, _BOOL = pa.int64(), pa.float64(), pa.string(), pa.bool_()
 
@@ -21,13 +21,7 @@ EPISODES_V1 = TableSchema(
     version=1,
     doc="One row per simulated episode: its seed, every sampled parameter and how it ended.",
     columns=(
-        Column("episode", _I64, "", "episode index within the task (0-based)"),
-        Column("seed", _I64, "", "global seed of the simulate stage"),
-        Column("episode_seed", _I64, "", "63-bit state drawn from SeedSequence(seed, task, episode)"),
-        Column("status", _STR, "", "ok | diverged (NaN state) | left_world | timeout (no rest)"),
-        Column("settle_time_s", _F64, "s", "simulated time until every body came to rest (or the limit)"),
-        Column("sim_steps", _I64, "", "physics steps taken"),
-        Column("n_objects", _I64, "", "number of cuboids dropped"),
+        *SIMULATED_EPISODE_COLUMNS,
         Column("container_x_m", _F64, "m", "container centre x, world frame"),
         Column("container_y_m", _F64, "m", "container centre y, world frame"),
         Column("container_yaw_rad", _F64, "rad", "container yaw about world z"),

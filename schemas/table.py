@@ -60,3 +60,16 @@ class McapProfile:
     @property
     def id(self) -> str:
         return f"{self.name}@{self.version}"
+
+
+# The columns the simulate stage fills for every task's episodes table, first and in this
+# order (stages/simulate.py sets seed and episode_seed; the task fills the rest).
+SIMULATED_EPISODE_COLUMNS = (
+    Column("episode", pa.int64(), "", "episode index within the task (0-based)"),
+    Column("seed", pa.int64(), "", "global seed of the simulate stage"),
+    Column("episode_seed", pa.int64(), "", "63-bit state drawn from SeedSequence(seed, task, episode)"),
+    Column("status", pa.string(), "", "ok | diverged (NaN state) | left_world | timeout (no rest)"),
+    Column("settle_time_s", pa.float64(), "s", "simulated time until every body came to rest (or the limit)"),
+    Column("sim_steps", pa.int64(), "", "physics steps taken"),
+    Column("n_objects", pa.int64(), "", "number of objects dropped"),
+)
