@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import logging
 import os
 import platform
 import tempfile
@@ -81,29 +80,32 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, default=400, help="episodes to simulate and render (default 400)")
     parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2: the two-core target)")
-    parser.add_argument("--shard-episodes", type=int, default=25, help="render shard size (default 25)")
+    parser.add_argument("--shard-episodes", type=int, default=None,
+                        help="render shard size (default: render.shard_episodes of params.yaml); preprocess "
+                             "works one frames file at a time, so small shards cost it per-shard overhead")
     args = parser.parse_args()
     os.environ.setdefault("OMP_NUM_THREADS", "1")  # this process's own breakdown: single-threaded
 
     import cv2
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     from pipeline.cli import main as outcome
+    from pipeline.runner import local_cluster
 
     cv2.setNumThreads(1)
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
         params = yaml.safe_load((REPO / "params.yaml").read_text())
         params["tasks"]["cuboid_placement"]["episodes"] = args.episodes
-        params["render"]["shard_episodes"] = args.shard_episodes
+        if args.shard_episodes:
+            params["render"]["shard_episodes"] = args.shard_episodes
         (root / "params.yaml").write_text(yaml.safe_dump(params))
         base = ["--task", "cuboid_placement", "--root", str(root)]
         for stage in ("simulate", "features"):
             if outcome(["run", stage, *base, "--workers", "0"]):
                 raise SystemExit(f"{stage} failed")
         started = time.perf_counter()
-        with LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
-                          dashboard_address=":0", silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+        with local_cluster(args.workers, dashboard_address=":0") as cluster, Client(cluster) as client:
             client.run(_warm)
             cluster_s = time.perf_counter() - started
             load_before = os.getloadavg()[0]
@@ -126,6 +128,7 @@ def main() -> None:
         "task": "cuboid_placement",
         "frames": frames,
         "workers": args.workers,
+        "shard_episodes": params["render"]["shard_episodes"],
         "width": params["render"].get("intrinsics", {}).get("width", 640),
         "height": params["render"].get("intrinsics", {}).get("height", 480),
         "cluster_start_s": round(cluster_s, 2),  # with the workers' imports

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import logging
 import os
 import platform
 import resource
@@ -37,9 +36,10 @@ def main() -> None:
     parser.add_argument("--task", default="cuboid_placement")
     args = parser.parse_args()
 
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     from pipeline.cli import main as outcome
+    from pipeline.runner import local_cluster
 
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
@@ -47,8 +47,7 @@ def main() -> None:
         params["tasks"][args.task]["episodes"] = args.episodes
         (root / "params.yaml").write_text(yaml.safe_dump(params))
         started = time.perf_counter()
-        with LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
-                          dashboard_address=None, silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+        with local_cluster(args.workers) as cluster, Client(cluster) as client:
             cluster_s = time.perf_counter() - started
             sim_started = time.perf_counter()
             if outcome(["run", "simulate", "--task", args.task, "--root", str(root), "--scheduler", cluster.scheduler_address]):

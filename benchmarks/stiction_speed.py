@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import logging
 import os
 import platform
 import tempfile
@@ -38,9 +37,10 @@ def main() -> None:
 
     import dask
     import pyarrow.parquet as pq
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     from pipeline.cli import main as outcome
+    from pipeline.runner import local_cluster
     from stages.stiction_stage import stiction_path, summarise
 
     params = yaml.safe_load((REPO / "params.yaml").read_text())
@@ -56,8 +56,7 @@ def main() -> None:
         started = time.perf_counter()
         # As the stage does for the clusters it starts: no statistical profiler on the workers.
         with dask.config.set({"distributed.worker.profile.enabled": False}), \
-                LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
-                             dashboard_address=None, silence_logs=logging.ERROR) as cluster, Client(cluster):
+                local_cluster(args.workers) as cluster, Client(cluster):
             cluster_s = time.perf_counter() - started
             if outcome(["run", "stiction", "--task", "piles", "--root", str(root),
                         "--scheduler", cluster.scheduler_address]):

@@ -101,9 +101,27 @@ class RunnerOptions:
 
 
 @contextlib.contextmanager
+def local_cluster(n_workers: int, dashboard_address: str | None = None) -> Iterator[Any]:
+    """A LocalCluster of ``n_workers`` processes with one thread each, as the stages use it.
+
+    Benchmarks start theirs here too, so they time the same set-up.
+    """
+    import dask
+    from distributed import LocalCluster
+
+    # dask's statistical profiler samples every worker's stack each 10 ms, which costs
+    # about a tenth of a render frame's CPU; the factory never reads those profiles.
+    with dask.config.set({"distributed.worker.profile.enabled": False}), LocalCluster(
+        n_workers=n_workers, threads_per_worker=1, processes=True,
+        dashboard_address=dashboard_address, silence_logs=logging.ERROR,
+    ) as cluster:
+        yield cluster
+
+
+@contextlib.contextmanager
 def dask_client(options: RunnerOptions) -> Iterator[Any]:
     """A dask client on the configured scheduler, or on a fresh LocalCluster of processes."""
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     address = options.resolved_scheduler()
     if address:
@@ -114,13 +132,7 @@ def dask_client(options: RunnerOptions) -> Iterator[Any]:
         with client:
             yield client
         return
-    with LocalCluster(
-        n_workers=options.resolved_workers(),
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        silence_logs=logging.ERROR,
-    ) as cluster, Client(cluster) as client:
+    with local_cluster(options.resolved_workers()) as cluster, Client(cluster) as client:
         yield client
 
 
