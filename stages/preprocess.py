@@ -189,9 +189,11 @@ def preprocess_shard(shard: DepthShard, params: PreprocessParams, class_names: t
             continue
         object_classes = classes.get(frame["episode"], ())
         record = preprocess_frame(frame, depth_mm, mask, _lut(object_classes), params)
-        single = len(object_classes) == 1 and object_classes[0] != CLASS_IGNORE
-        record["image_class"] = int(object_classes[0]) if single else None
-        record["image_mode"] = class_names[object_classes[0]] if single else None
+        # The image has a class when exactly one of its objects is judged: the cuboid in
+        # cuboid_placement_single, the released object among unjudged clutter or a stack.
+        judged = [c for c in object_classes if c != CLASS_IGNORE]
+        record["image_class"] = int(judged[0]) if len(judged) == 1 else None
+        record["image_mode"] = class_names[judged[0]] if len(judged) == 1 else None
         rows.append(record)
     out = pa.Table.from_pylist(rows, schema=PREPROCESSED_V1.arrow())
     counts = {"flags": flags, "images": out.num_rows, "labelled": out.num_rows - out.column("image_class").null_count,

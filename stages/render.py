@@ -153,8 +153,8 @@ def render_frame(task_name: str, episode: dict, objects: tuple, physics: Any, pa
     Flags, in the order they are checked: ``camera_inside_object`` (the sampled camera
     centre lies in a geom or below the ground; nothing is cast, the images are zero),
     ``sees_nothing`` (the sensor model returns fewer than ``min_valid_pixels`` depths;
-    zero depth), ``container_out_of_view`` (no container pixel in the clean mask; the
-    images are kept), else ``ok``.
+    zero depth), ``container_out_of_view`` (the scene has a container but no container
+    pixel is in the clean mask; the images are kept), else ``ok``.
 
     Args:
         task_name: The registered task whose ``final_scene`` rebuilds the episode.
@@ -179,7 +179,8 @@ def render_frame(task_name: str, episode: dict, objects: tuple, physics: Any, pa
     if geom_containing(model, data, view.pose.position) is not None:
         flag = FLAG_CAMERA_INSIDE
     else:
-        cast = raycast(model, data, view.pose, intr, params.max_depth_m, params.raycast_step_px, geom_labels(model))
+        labels = geom_labels(model)
+        cast = raycast(model, data, view.pose, intr, params.max_depth_m, params.raycast_step_px, labels)
         mask = cast.mask
         measured = simulate_kinect(cast.depth_m, intr, params.kinect, episode_rng(seed, f"{stream}.kinect", index))
         if np.count_nonzero(np.isfinite(measured)) < params.min_valid_pixels:
@@ -187,7 +188,9 @@ def render_frame(task_name: str, episode: dict, objects: tuple, physics: Any, pa
         else:
             result = remove_ground_plane(measured, intr, plane)
             depth, fitted, removed = result.depth_m, result.plane, float(result.plane_mask.mean())
-            flag = FLAG_OK if np.any(mask == MASK_CONTAINER) else FLAG_NO_CONTAINER
+            # A task without container geoms (stacking aims at a workspace box) has none to miss.
+            missed = np.any(labels == MASK_CONTAINER) and not np.any(mask == MASK_CONTAINER)
+            flag = FLAG_NO_CONTAINER if missed else FLAG_OK
     depth_mm = millimetres(depth)
     true_normal = view.pose.rotation[2]  # world up in the camera frame: the third row of R
     error = None if fitted is None else math.degrees(math.acos(min(1.0, abs(float(np.dot(fitted[:3], true_normal))))))
