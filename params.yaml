@@ -52,6 +52,9 @@ tasks:
     drop_offset_widths: 2.0          # offset ~ U([-2W, 2W]^2) from the container centre
     orientation_rad: [0.0, 3.141592653589793]   # roll, pitch, yaw ~ U([0, pi]^3)
     release_clearance_m: 0.05
+  cuboid_placement_single:   # one cuboid per episode (a classifier's task); the rest as cuboid_placement's defaults
+    episodes: 10000
+    n_objects: [1, 1]
   piles:                     # SPEC B / thesis ch. 5: heavy objects dropped one by one into a loose pile
     episodes: 200            # piles (stiction benchmark: all labelled, pull tests included, in < 5 min on 2 cores)
     n_objects: [3, 8]        # n ~ U{3..8}

@@ -24,7 +24,7 @@ def write_params(root: Path, **task_overrides) -> Path:
     """Copy the default params.yaml into ``root`` with a tiny cuboid_placement block."""
     params = yaml.safe_load((REPO / "params.yaml").read_text())
     params["tasks"]["cuboid_placement"].update({"episodes": 24, **task_overrides})
-    params["tasks"]["cuboid_placement_single"] = {"episodes": 24}
+    params["tasks"]["cuboid_placement_single"]["episodes"] = 24
     params["simulate"]["shard_episodes"] = 8
     # Small and quick everywhere else too: the stages have tests of their own.
     params["train"].update({"epochs": 2, "threads": 1, "validation_share": 0.25})

@@ -66,20 +66,53 @@ def test_dvc_repro_builds_the_pipeline_from_params(tmp_path):
     assert "features@cuboid_placement" in status.stdout and "simulate@cuboid_placement" not in status.stdout
 
 
+def _stage_instances() -> list[tuple[str, str | None, dict]]:
+    """(stage name, foreach item or None, stage body with ${item} filled in) of dvc.yaml."""
+    pipeline = yaml.safe_load((REPO / "dvc.yaml").read_text())
+    variables = {k: v for entry in pipeline.get("vars", []) for k, v in entry.items()}
+    instances = []
+    for name, stage in pipeline["stages"].items():
+        if "foreach" not in stage:
+            instances.append((name, None, stage))
+            continue
+        items = stage["foreach"]
+        if isinstance(items, str):  # ${var}
+            items = variables[items.strip("${}")]
+        for item in items:
+            body = yaml.safe_load(yaml.safe_dump(stage["do"]).replace("${item}", str(item)))
+            instances.append((name, item, body))
+    return instances
+
+
 def test_dvc_yaml_outs_are_the_stage_paths():
-    stages = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]
-    for name, stage in stages.items():
-        for task in stage.get("foreach", []):
-            paths = TaskPaths(REPO, task)
-            expected = {
-                "simulate": [paths.episodes_dir],
-                "features": [paths.features],
-                "modes": [paths.modes_dir / "modes.parquet", paths.modes_dir / "modes.json"],
-                "labels": [paths.modes_dir / "actions.json"],
-            }.get(name)
-            if expected is None:
-                continue
-            outs = [REPO / str(next(iter(o)) if isinstance(o, dict) else o).replace("${item}", task)
-                    for o in stage["do"]["outs"]]
-            assert outs == expected, name
-            assert stage["do"]["cmd"] == f"outcome run {name} --task ${{item}}"
+    checked = 0
+    for name, task, stage in _stage_instances():
+        if task is None:
+            continue
+        paths = TaskPaths(REPO, task)
+        expected = {
+            "simulate": [paths.episodes_dir],
+            "features": [paths.features],
+            "modes": [paths.modes_dir / "modes.parquet", paths.modes_dir / "modes.json"],
+            "labels": [paths.modes_dir / "actions.json"],
+        }.get(name)
+        if expected is None:
+            continue
+        outs = [REPO / str(next(iter(o)) if isinstance(o, dict) else o) for o in stage["outs"]]
+        assert outs == expected, name
+        assert stage["cmd"] == f"outcome run {name} --task {task}"
+        checked += 1
+    assert checked >= 8  # four stages for each of the cuboid variants at least
+
+
+def test_every_parameter_dvc_tracks_is_in_the_default_params():
+    """``dvc repro`` stops at a stage whose tracked parameter key is missing from params.yaml."""
+    params = yaml.safe_load((REPO / "params.yaml").read_text())
+    for name, task, stage in _stage_instances():
+        for entry in stage.get("params", []):
+            keys = [entry] if isinstance(entry, str) else [k for group in entry.values() for k in group]
+            for key in keys:
+                node = params
+                for part in key.split("."):
+                    assert isinstance(node, dict) and part in node, f"stage {name}@{task}: params.yaml lacks {key!r}"
+                    node = node[part]
