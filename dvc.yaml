@@ -1,11 +1,12 @@
 # The pipeline. Every command is `outcome run STAGE --task TASK`; every knob is in params.yaml.
 # Paths here mirror pipeline/paths.py (tests/test_dvc_pipeline.py checks that they agree).
 vars:
-  - cuboid_tasks: [cuboid_placement, cuboid_placement_single]
+  # Every task that goes simulate -> modes -> depth -> model. piles has stages of its own below.
+  - placement_tasks: [cuboid_placement, cuboid_placement_single, clutter_placement, stacking]
 
 stages:
   simulate:
-    foreach: ${cuboid_tasks}
+    foreach: ${placement_tasks}
     do:
       cmd: outcome run simulate --task ${item}
       deps:
@@ -15,6 +16,7 @@ stages:
         - stages/simulate.py
         - stages/trajectory_mcap.py
         - stages/tasks
+        - assets/ycb
       params:
         - simulate
         - tasks.${item}
@@ -22,7 +24,7 @@ stages:
         - datasets/${item}/episodes
 
   features:
-    foreach: ${cuboid_tasks}
+    foreach: ${placement_tasks}
     do:
       cmd: outcome run features --task ${item}
       deps:
@@ -30,14 +32,14 @@ stages:
         - pipeline
         - schemas
         - stages/features.py
-        - stages/tasks/placement_features.py
+        - stages/tasks
       params:
         - features
       outs:
         - datasets/${item}/features.parquet
 
   modes:
-    foreach: ${cuboid_tasks}
+    foreach: ${placement_tasks}
     do:
       cmd: outcome run modes --task ${item}
       deps:
@@ -65,7 +67,7 @@ stages:
             template: bar_horizontal
 
   labels:
-    foreach: ${cuboid_tasks}
+    foreach: ${placement_tasks}
     do:
       cmd: outcome run labels --task ${item}
       deps:
@@ -89,7 +91,7 @@ stages:
       - datasets/bandit
 
   render:
-    foreach: ${cuboid_tasks}
+    foreach: ${placement_tasks}
     do:
       cmd: outcome run render --task ${item}
       deps:
@@ -100,6 +102,7 @@ stages:
         - stages/depth_mcap.py
         - stages/depth
         - stages/tasks
+        - assets/ycb
       params:
         - render
         - simulate.seed
@@ -107,7 +110,7 @@ stages:
         - datasets/${item}/depth
 
   preprocess:
-    foreach: ${cuboid_tasks}
+    foreach: ${placement_tasks}
     do:
       cmd: outcome run preprocess --task ${item}
       deps:
@@ -127,7 +130,7 @@ stages:
 
   # The second synthetic test set: the validation episodes from other views, other noise.
   render_robust:
-    foreach: ${cuboid_tasks}
+    foreach: ${placement_tasks}
     do:
       cmd: outcome run render_robust --task ${item}
       deps:
@@ -147,7 +150,7 @@ stages:
         - datasets/${item}/depth_robust
 
   preprocess_robust:
-    foreach: ${cuboid_tasks}
+    foreach: ${placement_tasks}
     do:
       cmd: outcome run preprocess_robust --task ${item}
       deps:
@@ -162,7 +165,7 @@ stages:
         - datasets/${item}/preprocessed_robust
 
   train:
-    foreach: ${cuboid_tasks}
+    foreach: ${placement_tasks}
     do:
       cmd: outcome run train --task ${item}
       deps:
@@ -182,7 +185,7 @@ stages:
             y: val_loss
 
   evaluate:
-    foreach: ${cuboid_tasks}
+    foreach: ${placement_tasks}
     do:
       cmd: outcome run evaluate --task ${item}
       deps:

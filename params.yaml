@@ -55,6 +55,48 @@ tasks:
   cuboid_placement_single:   # one cuboid per episode (a classifier's task); the rest as cuboid_placement's defaults
     episodes: 10000
     n_objects: [1, 1]
+  clutter_placement:         # SPEC A2 / thesis sec. 4.5: the mustard bottle released into a cluttered YCB bin
+    episodes: 5000
+    assets_dir: assets/ycb   # YCB object folders (assets/ycb/SOURCES.md); relative: to the project root
+    manipuland: 006_mustard_bottle
+    clutter_assets: [003_cracker_box, 004_sugar_box, 005_tomato_soup_can, 010_potted_meat_can, 024_bowl, 025_mug,
+                     036_wood_block, 061_foam_brick]   # drawn without replacement
+    nominal_container:       # the bin_open_box inner size; inner_x_m is W
+      inner_x_m: 0.38
+      inner_y_m: 0.28
+      height_m: 0.14
+      wall_m: 0.01
+    container_scale: [0.7, 1.3]      # per axis, as SPEC A1
+    ground_half_extent_m: 2.0        # bin x, y ~ U[-2, 2] m, yaw ~ U[-pi, pi)
+    n_clutter: [2, 5]                # clutter objects ~ U{2..5}, dropped and settled first
+    clutter_offset_widths: 0.1       # clutter offset ~ U([-0.1 W, 0.1 W]^2): a heap in the middle
+    clutter_release_clearance_m: 0.01
+    clutter_settle_s: 1.5            # then the bottle is released whether or not the clutter rests
+    drop_offset_widths: 0.4          # bottle offset ~ U([-0.4 W, 0.4 W]^2)
+    orientation_rad: [0.0, 3.141592653589793]   # roll, pitch, yaw ~ U([0, pi]^3)
+    release_clearance_m: 0.02        # bottle's bounding sphere above the rim and the clutter
+    box_primitives: true             # box-shaped clutter collides as its oriented bounding box
+  stacking:                  # SPEC A3 / thesis sec. 4.6: one more YCB box released onto a settled stack
+    episodes: 5000
+    assets_dir: assets/ycb   # relative: to the project root
+    stack_box_types: [003_cracker_box, 004_sugar_box, 008_pudding_box, 009_gelatin_box, 036_wood_block, 061_foam_brick]
+    placed_box_types: [003_cracker_box, 004_sugar_box, 008_pudding_box, 009_gelatin_box, 036_wood_block, 061_foam_brick]
+    n_stack: [1, 4]                  # stack members ~ U{1..4}
+    face_weights: [0.6, 0.3, 0.1]    # stand on the largest / middle / smallest face
+    min_stance_ratio: 0.45           # a member on a face narrower than 0.45 x its height lies flat instead
+    ground_half_extent_m: 1.0        # stack base x, y ~ U[-1, 1] m, yaw ~ U[-pi, pi)
+    member_offset_fraction: [-0.3, 0.3]   # x the support's top-face half extents, per axis
+    member_yaw_rad: [-0.4, 0.4]
+    release_offset_fraction: [-1.2, 1.2]  # x the top face's half extents, per axis
+    release_yaw_rad: [-0.5, 0.5]
+    release_tilt_rad: [-0.3, 0.3]    # roll, pitch
+    release_clearance_m: [0.005, 0.05]
+    release_down_speed_m_s: [0.0, 0.3]
+    release_side_speed_m_s: [0.0, 0.3]
+    stack_settle_s: 2.0              # longer: status stack_collapsed
+    stack_collapse_m: 0.01
+    workspace_m: 0.6                 # the virtual container_* box the camera and crop aim at
+    contact_solimp: [0.99, 0.999, 0.001]
   piles:                     # SPEC B / thesis ch. 5: heavy objects dropped one by one into a loose pile
     episodes: 200            # piles (stiction benchmark: all labelled, pull tests included, in < 5 min on 2 cores)
     n_objects: [3, 8]        # n ~ U{3..8}
@@ -192,6 +234,8 @@ train:                       # outcome models (stages/models: outcome list shows
   models:                    # task -> registered model
     cuboid_placement: unet_small          # pixel-wise modes + container + background (MultiNet role)
     cuboid_placement_single: cnn_small    # one judged cuboid per image: a classifier
+    clutter_placement: cnn_small          # one judged object (the bottle) per image
+    stacking: cnn_small                   # one judged object (the placed box) per image
   model_kwargs: {}           # task -> keyword arguments of the model's builder
   epochs: 12
   batch_size: 64

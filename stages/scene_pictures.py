@@ -30,7 +30,8 @@ class ScenePainter:
         """RGB image (height, width, 3) uint8 of ``episode`` at rest."""
         model, data = self.task.final_scene(episode, objects, self.physics)
         if highlight is not None:
-            model.geom_rgba[model.geom(f"o{highlight}/box").id] = HIGHLIGHT_RGBA
+            # every geom of the object's body: a box, or the convex parts of a YCB mesh
+            model.geom_rgba[model.geom_bodyid == model.body(f"o{highlight}").id] = HIGHLIGHT_RGBA
         centre = np.array([episode["container_x_m"], episode["container_y_m"], 0.0])
         target = centre
         if highlight is not None:

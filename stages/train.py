@@ -33,7 +33,8 @@ class TrainParams(Section):
     """``train``: which model each task trains, and how."""
 
     models: dict[str, str] = Field(
-        {"cuboid_placement": "unet_small", "cuboid_placement_single": "cnn_small"},
+        {"cuboid_placement": "unet_small", "cuboid_placement_single": "cnn_small",
+         "clutter_placement": "cnn_small", "stacking": "cnn_small"},
         description="task -> registered model name",
     )
     model_kwargs: dict[str, dict[str, Any]] = Field({}, description="task -> keyword arguments of the model builder")

@@ -25,6 +25,8 @@ def write_params(root: Path, **task_overrides) -> Path:
     params = yaml.safe_load((REPO / "params.yaml").read_text())
     params["tasks"]["cuboid_placement"].update({"episodes": 24, **task_overrides})
     params["tasks"]["cuboid_placement_single"]["episodes"] = 24
+    for name in ("clutter_placement", "stacking"):  # the YCB tasks, from the repository's assets
+        params["tasks"][name].update({"episodes": 24, "assets_dir": str(REPO / "assets" / "ycb")})
     params["simulate"]["shard_episodes"] = 8
     # Small and quick everywhere else too: the stages have tests of their own.
     params["train"].update({"epochs": 2, "threads": 1, "validation_share": 0.25})

@@ -16,7 +16,7 @@ import yaml
 from pipeline.paths import TaskPaths
 from tests.conftest import REPO, write_params
 
-COPIED = ("pipeline", "stages", "schemas", "labels", "dvc.yaml", ".dvcignore", ".dvc/config")
+COPIED = ("pipeline", "stages", "schemas", "labels", "assets", "dvc.yaml", ".dvcignore", ".dvc/config")
 
 
 def _dvc(cwd: Path, *args: str) -> subprocess.CompletedProcess:

@@ -68,6 +68,33 @@ def _loss(model: nn.Module, logits: torch.Tensor, y: torch.Tensor, weights: torc
     return F.cross_entropy(logits, y, weight=weights, ignore_index=IGNORE_INDEX)
 
 
+@torch.no_grad()
+def recalibrate_batch_norm(model: nn.Module, x: torch.Tensor, batch_size: int, device: str,
+                           max_images: int = 2048, seed: int = 0) -> None:
+    """Set every batch-norm layer's running statistics to their average over training images.
+
+    The running averages that batch norm keeps while training trail the weights: with a
+    high (one-cycle) learning rate they can be several updates out of date, and then the
+    model in eval mode predicts one class for everything while it is right in train mode
+    (seen on cuboid_placement_single: 5 % against 98 % validation accuracy). A pass over up
+    to ``max_images`` training images (a fixed seeded sample, no augmentation) with the
+    current weights and cumulative averaging ("precise BN") removes that lag.
+    """
+    norms = [m for m in model.modules() if isinstance(m, nn.modules.batchnorm._BatchNorm)]
+    if not norms or not len(x):
+        return
+    momenta = [m.momentum for m in norms]
+    for m in norms:
+        m.reset_running_stats()
+        m.momentum = None  # None: a cumulative moving average over the batches below
+    model.train()
+    index = torch.randperm(len(x), generator=torch.Generator().manual_seed(seed))[:max_images]
+    for i in range(0, len(index), batch_size):
+        model(x[index[i : i + batch_size]].to(device))
+    for m, momentum in zip(norms, momenta):
+        m.momentum = momentum
+
+
 @torch.inference_mode()
 def predict_logits(model: nn.Module, x: torch.Tensor, batch_size: int, device: str) -> torch.Tensor:
     model.eval()
@@ -115,6 +142,7 @@ def fit(model: nn.Module, train: tuple[torch.Tensor, torch.Tensor], val: tuple[t
                 optimiser.step()
                 schedule.step()
                 total += float(loss.detach()) * len(index)
+            recalibrate_batch_norm(model, x_train, config.batch_size, device, seed=config.seed)
             seconds += time.perf_counter() - started
             seen += len(order)
             logits = predict_logits(model, x_val, 256, device)

@@ -6,7 +6,7 @@ import os
 # headless (no display, no GPU), so default to EGL (Mesa); a user's MUJOCO_GL wins.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from stages.tasks import cuboid_placement, piles  # noqa: E402,F401 - registers its tasks
+from stages.tasks import clutter_placement, cuboid_placement, piles, stacking  # noqa: E402,F401 - registers its tasks
 from stages.tasks.base import TASKS, EpisodeResult, SceneBox, Task  # noqa: E402
 
 __all__ = ["TASKS", "EpisodeResult", "SceneBox", "Task"]

@@ -66,7 +66,7 @@ class Task:
             for the episodes whose status is ``ok``.
         final_scene: ``(episode row, object rows, physics params) -> (MjModel, MjData)``: the
             episode's scene at rest, rebuilt from its table rows, for rendering. Object ``i``
-            is the body ``o<i>`` with the geom ``o<i>/box``; the container's geoms are
+            is the body ``o<i>`` (its geoms ``o<i>/...``: a box, or convex mesh parts); the container's geoms are
             ``container/<part>``; the ground plane is ``ground``.
         mode_features: the feature columns failure modes are clustered on.
         feature_words: column -> (low word, high word) for readable mode keys, by priority.

@@ -51,7 +51,12 @@ class CuboidPlacementParams(Section):
     release_clearance_m: float = Field(0.05, ge=0.0, le=10.0, description="bounding sphere gap above the rim")
 
 
-def _sample_container(p: CuboidPlacementParams, rng: np.random.Generator) -> tuple[Container, np.ndarray]:
+def sample_container(p: CuboidPlacementParams, rng: np.random.Generator) -> tuple[Container, np.ndarray]:
+    """The container of SPEC A1: per-axis scale of ``p.nominal_container``, pose uniform in SE(2).
+
+    Draws, in this order: the scale (3,), x and y (m), yaw (rad). Any params with the
+    fields ``container_scale``, ``ground_half_extent_m`` and ``nominal_container`` do.
+    """
     scale = rng.uniform(*p.container_scale, size=3)
     e = p.ground_half_extent_m
     x, y = rng.uniform(-e, e, size=2)
@@ -121,7 +126,7 @@ class CuboidScene:
 
 def sample_scene(p: CuboidPlacementParams, rng: np.random.Generator) -> CuboidScene:
     """Draw one scene from ``rng`` in a fixed order (SPEC A1)."""
-    container, scale = _sample_container(p, rng)
+    container, scale = sample_container(p, rng)
     n = int(rng.integers(p.n_objects[0], p.n_objects[1] + 1))
     sizes = rng.uniform(*p.object_size_m, size=(n, 3))
     half_range = p.drop_offset_widths * p.nominal_container.inner_x_m

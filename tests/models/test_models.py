@@ -18,7 +18,7 @@ from stages.models import InputSpec, create_model, list_models
 from stages.models.checkpoint import load_checkpoint, save_checkpoint
 from stages.models.data import PreprocessedDataset
 from stages.models.split import validation_mask
-from stages.models.trainer import flip_horizontally
+from stages.models.trainer import flip_horizontally, recalibrate_batch_norm
 from tests.conftest import write_params
 
 MODES = ["success", "inside-above-rim", "outside-below-rim"]
@@ -54,6 +54,18 @@ def test_flip_negates_the_horizontal_gradient():
     flipped, _ = flip_horizontally(x.clone(), torch.zeros(2, dtype=torch.long), ("gx", "gy", "magnitude"), "classifier")
     assert torch.equal(flipped[:, 0], -torch.flip(x[:, 0], dims=[-1]))
     assert torch.equal(flipped[:, 1], torch.flip(x[:, 1], dims=[-1]))
+
+
+def test_batch_norm_recalibration_averages_the_training_images():
+    """After recalibration the running statistics are those of the images, not a trailing EMA."""
+    torch.manual_seed(0)
+    model = torch.nn.Sequential(torch.nn.BatchNorm2d(3), torch.nn.Conv2d(3, 2, 1))
+    x = torch.randn(300, 3, 4, 4) * torch.tensor([1.0, 2.0, 0.5])[:, None, None] + torch.tensor([3.0, -1.0, 0.0])[:, None, None]
+    model[0].running_mean.fill_(100.0)  # stale statistics, as after a fast change of the weights
+    recalibrate_batch_norm(model, x, batch_size=100, device="cpu", max_images=300)
+    assert torch.allclose(model[0].running_mean, x.mean(dim=(0, 2, 3)), atol=1e-4)
+    assert torch.allclose(model[0].running_var, x.var(dim=(0, 2, 3)), rtol=0.02)
+    assert model[0].momentum == 0.1 and model.training
 
 
 def synthetic_preprocessed(folder: Path, n: int, size: int = 32, seed: int = 0) -> None:

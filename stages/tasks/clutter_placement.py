@@ -1,0 +1,701 @@
+"""Placement within clutter (SPEC A2, thesis sec. 4.5): a mustard bottle released into a cluttered bin.
+
+Sampling, in this order, from the episode's generator (every range is in ``params.yaml``
+under ``tasks.clutter_placement``):
+
+- the bin (``assets/ycb/bin_open_box``: inner 0.38 x 0.28 x 0.14 m, walls 0.01 m) scaled
+  per axis ``~ U([0.7, 1.3]^3)``; its pose uniform in SE(2) as in SPEC A1;
+- ``n ~ U{2..5}`` clutter objects, drawn *without replacement* from ``clutter_assets``
+  (the YCB set holds one of each object); each released at an offset of its centroid from
+  the bin centre ``U([-c W, c W]^2)`` (world axes; ``W`` the nominal bin's inner x, 0.38 m,
+  as SPEC A1's nominal width), roll, pitch, yaw ``U([0, pi]^3)``, its bounding sphere
+  ``clutter_release_clearance_m`` above the rim;
+- the manipuland (``006_mustard_bottle``): a centroid offset ``U([-k W, k W]^2)`` and roll,
+  pitch, yaw ``U([0, pi]^3)``.
+
+The clutter falls first and settles (at most ``clutter_settle_s``, then the bottle is
+released whether or not it rests); overlaps between clutter objects at release are
+removed by lifting each later one just clear of those before it, so the clutter falls
+as a heap onto the middle of the bin and spreads from there, some of it over the rim.
+Then the bottle is released with its bounding sphere ``release_clearance_m`` above both
+the rim and the settled clutter, and everything settles
+(:func:`stages.tasks.physics.settle`).
+
+Outcome mix of the defaults (``benchmarks/clutter_speed.py``, 1000 episodes, seed 0):
+65 % success, 23 % centroid outside the bin in XY, 12 % centroid held above the rim (on
+clutter or the rim), 1 % timeout (objects still rocking or rolling at the time limit;
+contacts have no rolling friction, as in the cuboid task).
+
+Speed (a documented choice). Compiling a model per episode costs more than simulating
+it, so each worker process compiles one *pool* model per parameter set
+(:class:`PoolScene`, cached): the bin, the ground and one free body per asset (the
+manipuland and every clutter asset). An episode switches on the bodies it uses and parks
+the others far away, gravity compensated and with collisions off; the bin's scale and
+pose are written into the model's geom sizes and body poses. Each episode starts from
+``mj_resetData`` and sets every field it varies, so its bytes do not depend on the
+episodes run before it in the process. The YCB collision defaults (``solref`` 4 ms) assume
+a 2 ms step; at the shared 5 ms step every geom gets a contact time constant of two
+steps (MuJoCo's stability rule) instead of a four times smaller step. Clutter of kind
+``box`` collides as its oriented bounding box (``box_primitives``): box contacts are
+cheaper than hull-hull ones and rest sooner on flat faces (about 15 % more episodes/s).
+The 48-hull bowl and 24-hull mug cost about 25 % and 10 % more per step while present;
+clutter is drawn without replacement, so there is at most one of each.
+
+Object ``i`` of an episode is the body ``o<i>`` in :func:`final_scene` (the manipuland is
+``o0``), its geoms ``o<i>/cNN`` (the asset's convex parts) or ``o<i>/box``.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+from pydantic import Field, field_validator, model_validator
+
+from pipeline.errors import InputError
+from pipeline.params import FloatRange, IntRange, Section
+from schemas.clutter import (
+    CLUTTER_CLUSTER_FEATURES, CLUTTER_EPISODES_V1, CLUTTER_FEATURE_WORDS, CLUTTER_FEATURES_V1, CLUTTER_OBJECTS_V1,
+    CLUTTER_TRAJECTORY,
+)
+from stages.tasks import ycb
+from stages.tasks.base import TASKS, EpisodeResult, SceneBox, Task
+from stages.tasks.container import CONTAINER_PARTS, CONTAINER_RGBA, Container, NominalContainer
+from stages.tasks.cuboid_placement import GROUND_RGBA
+from stages.tasks.cuboid_placement import sample_container
+from stages.tasks.physics import PhysicsParams, free_joint_addresses, settle
+from stages.tasks.placement_features import quaternion_matrices, to_container_frame
+
+MANIPULAND_RGBA = (0.95, 0.8, 0.1, 1.0)  # the yellow condiment bottle
+CLUTTER_RGBA = (0.6, 0.6, 0.6, 1.0)
+# The default clutter: the boxes, cans, bowl and mug of the set, less the two flat boxes
+# (008_pudding_box, 009_gelatin_box: 3-4 cm thick), which build little height in the bin
+# and so rarely hold the bottle above the rim; they can be added in params.yaml.
+DEFAULT_CLUTTER = ("003_cracker_box", "004_sugar_box", "005_tomato_soup_can", "010_potted_meat_can", "024_bowl",
+                   "025_mug", "036_wood_block", "061_foam_brick")
+# The bin_open_box of assets/ycb (SOURCES.md section 3): a Container, scaled per episode.
+YCB_BIN = NominalContainer(inner_x_m=0.38, inner_y_m=0.28, height_m=0.14, wall_m=0.01)
+SUPPORT_MIN_NORMAL_Z = 0.5  # a contact holds an object up when its normal is within 60 deg of up
+PARK_Z_M = 20.0  # parked bodies wait this high, far above any scene
+RECTIFY_GAP_M = 0.005  # each lift of an overlapping body at release adds this to its penetration
+MAX_RECTIFY_LIFTS = 200
+CONTACT_TIMECONST_STEPS = 2.0  # contact solref time constant, in physics steps (MuJoCo: >= 2)
+
+
+def _folder_name(name: str) -> str:
+    """``name`` if it is a plain folder name inside ``assets_dir`` (not a path)."""
+    if not name or name in (".", "..") or "/" in name or "\\" in name:
+        raise ValueError(f"expected a YCB object folder name such as '006_mustard_bottle', got {name!r}")
+    return name
+
+
+class ClutterPlacementParams(Section):
+    """``tasks.clutter_placement`` in ``params.yaml`` (metres, radians)."""
+
+    episodes: int = Field(5_000, ge=1, le=10_000_000, description="episodes to simulate")
+    assets_dir: str = Field(ycb.DEFAULT_ASSETS_DIR, min_length=1, description=ycb.ASSETS_DIR_DOC)
+    manipuland: str = Field("006_mustard_bottle", min_length=1, description="YCB object placed into the bin")
+    clutter_assets: tuple[str, ...] = Field(
+        DEFAULT_CLUTTER, min_length=1, description="YCB objects the clutter is drawn from, without replacement"
+    )
+    nominal_container: NominalContainer = YCB_BIN
+    container_scale: FloatRange(1e-3, 100.0) = (0.7, 1.3)  # per-axis scale factor range
+    ground_half_extent_m: float = Field(2.0, ge=0.0, le=100.0, description="bin x, y ~ U[-e, e]")
+    n_clutter: IntRange(0, 32) = (2, 5)
+    clutter_offset_widths: float = Field(0.1, ge=0.0, le=100.0, description="clutter offset ~ U[-c W, c W]^2 with this c")
+    clutter_release_clearance_m: float = Field(0.01, ge=0.0, le=10.0, description="clutter bounding sphere gap above the rim")
+    clutter_settle_s: float = Field(1.5, gt=0.0, le=60.0, description="longest clutter settle before the release (s)")
+    drop_offset_widths: float = Field(0.4, ge=0.0, le=100.0, description="bottle offset ~ U[-k W, k W]^2 with this k")
+    orientation_rad: FloatRange(-2 * math.pi, 2 * math.pi) = (0.0, math.pi)
+    release_clearance_m: float = Field(0.02, ge=0.0, le=10.0, description="bottle bounding sphere gap above rim and clutter")
+    # Box-box and box-hull contacts cost less than hull-hull ones and rest sooner on flat
+    # faces: about 15 % more episodes/s. The oriented boxes lie within 1-8 mm of the scans.
+    box_primitives: bool = Field(True, description="clutter of kind 'box' collides as its oriented bounding box")
+
+    @field_validator("clutter_assets")
+    @classmethod
+    def _distinct(cls, value: tuple[str, ...]) -> tuple[str, ...]:
+        repeated = sorted({name for name in value if value.count(name) > 1})
+        if repeated:
+            raise ValueError(f"expected distinct YCB object folders, repeated {repeated}")
+        return tuple(_folder_name(name) for name in value)
+
+    @field_validator("manipuland")
+    @classmethod
+    def _plain_name(cls, value: str) -> str:
+        return _folder_name(value)
+
+    @model_validator(mode="after")
+    def _enough_clutter(self) -> ClutterPlacementParams:
+        if self.manipuland in self.clutter_assets:
+            raise ValueError(f"manipuland {self.manipuland!r} is also in clutter_assets; the set holds one of each")
+        if self.n_clutter[1] > len(self.clutter_assets):
+            raise ValueError(f"n_clutter max {self.n_clutter[1]} is above the {len(self.clutter_assets)} clutter_assets "
+                             "(clutter is drawn without replacement)")
+        return self
+
+
+# --- assets --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ObjectShape:
+    """One asset as it collides (mesh frame, metres).
+
+    ``collision`` is ``hulls`` (the asset's convex parts) or ``box`` (its oriented
+    bounding box, ``meta.json`` ``box_primitive``); ``vertices`` (V, 3) are the collision
+    shape's vertices and ``radius_m`` bounds them about the asset's centroid.
+    """
+
+    asset: ycb.YcbAsset
+    collision: str
+    vertices: np.ndarray
+    radius_m: float
+
+    @classmethod
+    def of(cls, asset: ycb.YcbAsset, collision: str = "hulls") -> ObjectShape:
+        if collision == "box":
+            rotation = np.empty(9)
+            mujoco.mju_quat2Mat(rotation, asset.box_quat_wxyz / np.linalg.norm(asset.box_quat_wxyz))
+            corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * asset.box_half_extents_m
+            vertices = asset.box_pos_m + corners @ rotation.reshape(3, 3).T
+        else:
+            vertices = np.concatenate([v for v, _ in asset.parts])
+        return cls(asset, collision, vertices, float(np.linalg.norm(vertices - asset.centroid_m, axis=1).max()))
+
+    @classmethod
+    def for_task(cls, asset: ycb.YcbAsset, box_primitives: bool) -> ObjectShape:
+        """The shape the task gives ``asset``: its box when ``box_primitives`` and it is a box."""
+        return cls.of(asset, "box" if box_primitives and asset.kind == "box" else "hulls")
+
+
+@functools.lru_cache(maxsize=8)
+def _shapes(assets_dir: str, names: tuple[str, ...], keys: tuple[str, ...], box_primitives: bool,
+            ) -> tuple[ObjectShape, ...]:
+    """The validated shapes of ``names``; errors name the params key (``keys[i]``) of each."""
+    folder = ycb.resolve_assets_dir(assets_dir)
+    shapes = []
+    for name, key in zip(names, keys):
+        try:
+            shapes.append(ObjectShape.for_task(ycb.load_asset(str(folder), name), box_primitives))
+        except InputError as error:
+            raise InputError(f"tasks.clutter_placement.{key}: {name!r}: {error}") from None
+    return tuple(shapes)
+
+
+def scene_shapes(p: ClutterPlacementParams) -> tuple[ObjectShape, ...]:
+    """The manipuland's shape then every clutter asset's, validated (cached per process).
+
+    Raises:
+        InputError: A missing ``assets_dir``, a missing or unreadable object folder, a
+            mass that is not positive or a non-convex collision part; the message names
+            the ``tasks.clutter_placement`` key that asked for it.
+    """
+    try:
+        folder = str(ycb.resolve_assets_dir(p.assets_dir))
+    except InputError as error:
+        raise InputError(f"tasks.clutter_placement.{error}") from None
+    keys = ("manipuland", *(f"clutter_assets[{i}]" for i in range(len(p.clutter_assets))))
+    return _shapes(folder, (p.manipuland, *p.clutter_assets), keys, p.box_primitives)
+
+
+# --- sampling ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ClutterScene:
+    """One sampled episode before release (metres, radians, world axes).
+
+    ``clutter`` indexes ``clutter_assets``, in object order (object ``i + 1``).
+    ``offsets`` (n + 1, 2) are centroid offsets from the bin centre and ``euler``
+    (n + 1, 3) extrinsic x-y-z release angles, the manipuland first.
+    """
+
+    container: Container
+    scale: np.ndarray
+    clutter: tuple[int, ...]
+    offsets: np.ndarray
+    euler: np.ndarray
+
+
+def sample_scene(p: ClutterPlacementParams, rng: np.random.Generator) -> ClutterScene:
+    """Draw one scene from ``rng`` in a fixed order (module docstring)."""
+    container, scale = sample_container(p, rng)  # the bin exactly as SPEC A1's container
+    n = int(rng.integers(p.n_clutter[0], p.n_clutter[1] + 1))
+    clutter = tuple(int(i) for i in rng.choice(len(p.clutter_assets), size=n, replace=False))
+    w = p.nominal_container.inner_x_m
+    clutter_offsets = rng.uniform(-p.clutter_offset_widths * w, p.clutter_offset_widths * w, size=(n, 2))
+    clutter_euler = rng.uniform(*p.orientation_rad, size=(n, 3))
+    offset = rng.uniform(-p.drop_offset_widths * w, p.drop_offset_widths * w, size=(1, 2))
+    euler = rng.uniform(*p.orientation_rad, size=(1, 3))
+    return ClutterScene(container, scale, clutter, np.concatenate([offset, clutter_offsets]),
+                        np.concatenate([euler, clutter_euler]))
+
+
+# --- models --------------------------------------------------------------------------
+
+
+def _base_spec(physics: PhysicsParams, name: str) -> mujoco.MjSpec:
+    """A spec with the options, light and ground plane ``ground``."""
+    spec = mujoco.MjSpec()
+    spec.modelname = name
+    spec.option.timestep = physics.timestep_s
+    spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{physics.integrator.upper()}")
+    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    spec.visual.headlight.diffuse = [0.5, 0.5, 0.5]
+    spec.worldbody.add_light(pos=[0, 0, 4], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
+    spec.worldbody.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[50, 50, 0.1],
+                            friction=[physics.friction, 0.005, 0.0001], rgba=list(GROUND_RGBA))
+    return spec
+
+
+def _add_container(spec: mujoco.MjSpec, container: Container, friction: float) -> None:
+    """The bin as the static body ``container`` with box geoms ``container/<part>`` (as :meth:`Container.mjcf`)."""
+    body = spec.worldbody.add_body(name="container", pos=[container.x_m, container.y_m, 0.0],
+                                   quat=list(container.quaternion_wxyz()))
+    for name, pos, half in container.parts():
+        body.add_geom(name=f"container/{name}", type=mujoco.mjtGeom.mjGEOM_BOX, pos=list(pos), size=list(half),
+                      friction=[friction, 0.005, 0.0001], rgba=list(CONTAINER_RGBA))
+
+
+def _add_object(spec: mujoco.MjSpec, shape: ObjectShape, body_name: str, physics: PhysicsParams, rgba,
+                pos=(0.0, 0.0, 0.0)) -> mujoco.MjsBody:
+    """A free body of the shape (geoms ``<body_name>/cNN`` or ``<body_name>/box``), contacts at the step's time constant."""
+    if shape.collision == "box":
+        body = ycb.add_box_body(spec.worldbody, shape.asset, body_name, physics.friction, rgba=rgba)
+    else:
+        body = ycb.add_mesh_body(spec, spec.worldbody, shape.asset, body_name, physics.friction, rgba=rgba)
+    body.pos = list(pos)
+    for geom in body.geoms:
+        geom.solref = [CONTACT_TIMECONST_STEPS * physics.timestep_s, 1.0]
+    return body
+
+
+class PoolScene:
+    """One compiled model for every episode of a parameter set (module docstring).
+
+    Bodies: ``container/<part>`` (static, one box geom each, compiled at the largest
+    scale so MuJoCo's bounding volumes stay conservative when an episode shrinks them),
+    then ``pool/<k>`` for the manipuland (k = 0) and each clutter asset (k = 1 + its index
+    in ``clutter_assets``), parked at :meth:`park_position` when the model is reset.
+    """
+
+    def __init__(self, p: ClutterPlacementParams, physics: PhysicsParams, shapes: tuple[ObjectShape, ...]) -> None:
+        self.shapes = shapes
+        self.assets_dir = p.assets_dir
+        spec = _base_spec(physics, "clutter_placement_pool")
+        big = p.container_scale[1]
+        c = p.nominal_container
+        largest = Container(0.0, 0.0, 0.0, c.inner_x_m * big, c.inner_y_m * big, c.height_m * big, c.wall_m)
+        for name, _, half in largest.parts():
+            body = spec.worldbody.add_body(name=f"container/{name}")
+            body.add_geom(name=f"container/{name}", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(half),
+                          friction=[physics.friction, 0.005, 0.0001])
+        for k, shape in enumerate(shapes):
+            body = _add_object(spec, shape, f"pool/{k}", physics, CLUTTER_RGBA, pos=self.park_position(k))
+            body.gravcomp = 1.0  # MuJoCo compensates gravity only if some body has it at compile time
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self.part_bodies = [m.body(f"container/{name}").id for name in CONTAINER_PARTS]
+        self.part_geoms = [m.geom(f"container/{name}").id for name in CONTAINER_PARTS]
+        self.bodies = [m.body(f"pool/{k}").id for k in range(len(shapes))]
+        self.geoms = [np.flatnonzero(m.geom_bodyid == b) for b in self.bodies]
+        self.qpos_adr, self.qvel_adr = free_joint_addresses(m, self.bodies)
+        self.ground = m.geom("ground").id
+
+    @staticmethod
+    def park_position(k: int) -> tuple[float, float, float]:
+        return (0.0, 2.0 * k, PARK_Z_M)
+
+    def set_container(self, container: Container) -> None:
+        """Write the bin's size and pose into the model (parts in world coordinates)."""
+        m = self.model
+        c, s = math.cos(container.yaw_rad), math.sin(container.yaw_rad)
+        quat = container.quaternion_wxyz()
+        for (_, pos, half), b, g in zip(container.parts(), self.part_bodies, self.part_geoms):
+            m.body_pos[b] = (container.x_m + c * pos[0] - s * pos[1], container.y_m + s * pos[0] + c * pos[1], pos[2])
+            m.body_quat[b] = quat
+            m.geom_size[g] = half
+            m.geom_aabb[g] = (0.0, 0.0, 0.0, *half)
+            m.geom_rbound[g] = math.sqrt(sum(h * h for h in half))
+
+    def reset(self, container: Container, active: list[int]) -> None:
+        """Reset the state; collisions and gravity on for the ``active`` pool bodies only, all parked."""
+        mujoco.mj_resetData(self.model, self.data)
+        self.set_container(container)
+        for k in range(len(self.bodies)):
+            self.activate(k, k in active)
+
+    def activate(self, k: int, on: bool) -> None:
+        m = self.model
+        m.body_gravcomp[self.bodies[k]] = 0.0 if on else 1.0
+        m.geom_contype[self.geoms[k]] = int(on)
+        m.geom_conaffinity[self.geoms[k]] = int(on)
+
+    def place(self, k: int, centroid: np.ndarray, quat: np.ndarray) -> None:
+        """Put pool body ``k`` at rest with its centroid at ``centroid`` (world) and orientation ``quat``."""
+        rotation = np.empty(9)
+        mujoco.mju_quat2Mat(rotation, quat)
+        a = self.qpos_adr[k]
+        self.data.qpos[a : a + 3] = centroid - rotation.reshape(3, 3) @ self.shapes[k].asset.centroid_m
+        self.data.qpos[a + 3 : a + 7] = quat
+        self.data.qvel[self.qvel_adr[k] : self.qvel_adr[k] + 6] = 0.0
+
+    def centroid(self, k: int) -> np.ndarray:
+        """World position of pool body ``k``'s centroid (after kinematics)."""
+        b = self.bodies[k]
+        return self.data.xpos[b] + self.data.xmat[b].reshape(3, 3) @ self.shapes[k].asset.centroid_m
+
+    def top_z(self, k: int) -> float:
+        """Highest world z of pool body ``k``'s collision vertices (after kinematics)."""
+        b = self.bodies[k]
+        return float(self.data.xpos[b][2] + (self.shapes[k].vertices @ self.data.xmat[b][6:9]).max())
+
+
+@functools.lru_cache(maxsize=4)
+def _pool(p: ClutterPlacementParams, physics: PhysicsParams) -> PoolScene:
+    return PoolScene(p, physics, scene_shapes(p))
+
+
+# --- the episode ---------------------------------------------------------------------
+
+
+def _euler_quat(euler: np.ndarray) -> np.ndarray:
+    quat = np.empty(4)
+    mujoco.mju_euler2Quat(quat, euler, "XYZ")
+    return quat
+
+
+def _overlap_depth(pool: PoolScene, k: int, others: np.ndarray) -> float:
+    """Deepest penetration (m, > 0) of pool body ``k`` into the bodies ``others``; 0 when clear."""
+    m, d = pool.model, pool.data
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_collision(m, d)
+    if d.ncon == 0:
+        return 0.0
+    bodies = m.geom_bodyid[d.contact.geom]  # (ncon, 2), vectorised: this runs ~15 times an episode
+    body = pool.bodies[k]
+    mine = ((bodies[:, 0] == body) & np.isin(bodies[:, 1], others)) | ((bodies[:, 1] == body) & np.isin(bodies[:, 0], others))
+    if not mine.any():
+        return 0.0
+    return max(-float(d.contact.dist[mine].min()), 1e-4)
+
+
+def _rectify_overlaps(pool: PoolScene, order: list[int]) -> np.ndarray:
+    """Lift each released pool body, in ``order``, until it overlaps none before it; returns the lifts (m).
+
+    Overlaps come from MuJoCo's collision pass. A body goes up by its deepest penetration
+    plus ``RECTIFY_GAP_M`` at a time, so it ends just above the bodies below: the clutter
+    falls a short way and piles up rather than raining down from bounding-sphere heights.
+    """
+    lifted = np.zeros(len(order))
+    for j, k in enumerate(order):
+        below = np.array([pool.bodies[i] for i in order[:j]], dtype=int)
+        a = pool.qpos_adr[k] + 2
+        for _ in range(MAX_RECTIFY_LIFTS):
+            depth = _overlap_depth(pool, k, below) if len(below) else 0.0
+            if depth == 0.0:
+                break
+            pool.data.qpos[a] += depth + RECTIFY_GAP_M
+            lifted[j] += depth + RECTIFY_GAP_M
+        else:
+            raise RuntimeError("overlaps at release could not be rectified")
+    return lifted
+
+
+@dataclass
+class _Phase:
+    status: str
+    time_s: float
+    steps: int
+    times_s: np.ndarray
+    poses: np.ndarray  # (T, n_objects, 7), object order
+
+
+def _settle_clutter(pool: PoolScene, scene: ClutterScene, p: ClutterPlacementParams, physics: PhysicsParams,
+                    ) -> tuple[_Phase, np.ndarray, np.ndarray]:
+    """Release and settle the clutter; returns the phase, release centroid z and lifts per clutter object."""
+    container = scene.container
+    ks = [1 + i for i in scene.clutter]  # pool index of each clutter object
+    for i, k in enumerate(ks):
+        z = container.rim_z_m + pool.shapes[k].radius_m + p.clutter_release_clearance_m
+        centroid = np.array([container.x_m + scene.offsets[i + 1, 0], container.y_m + scene.offsets[i + 1, 1], z])
+        pool.place(k, centroid, _euler_quat(scene.euler[i + 1]))
+    lifted = _rectify_overlaps(pool, ks) if ks else np.zeros(0)
+    mujoco.mj_kinematics(pool.model, pool.data)
+    drop_z = np.array([pool.centroid(k)[2] for k in ks])
+    if not ks:
+        return _Phase("ok", 0.0, 0, np.zeros(1), np.zeros((1, 0, 7))), drop_z, lifted
+    fall_s = math.sqrt(2 * max(float(drop_z.max()), 1e-3) / 9.81)
+    rules = physics.model_copy(update={"time_limit_s": max(p.clutter_settle_s, fall_s)})
+    out = settle(pool.model, pool.data, [pool.bodies[k] for k in ks], rules, min_time_s=fall_s)
+    return _Phase(out.status, out.time_s, out.steps, out.times_s, out.poses), drop_z, lifted
+
+
+def _release_manipuland(pool: PoolScene, scene: ClutterScene, p: ClutterPlacementParams, clutter_top: float) -> float:
+    """Put the manipuland (pool body 0) at its release pose; returns its centroid's release z."""
+    container = scene.container
+    z = max(container.rim_z_m, clutter_top) + p.release_clearance_m + pool.shapes[0].radius_m
+    centroid = np.array([container.x_m + scene.offsets[0, 0], container.y_m + scene.offsets[0, 1], z])
+    pool.place(0, centroid, _euler_quat(scene.euler[0]))
+    pool.activate(0, True)
+    return z
+
+
+def simulate_clutter_episode(
+    p: ClutterPlacementParams, physics: PhysicsParams, episode: int, rng: np.random.Generator
+) -> EpisodeResult:
+    """Sample, release the clutter, settle, release the bottle, settle, and tabulate."""
+    scene = sample_scene(p, rng)
+    return simulate_scene(p, physics, scene, episode)
+
+
+def simulate_scene(p: ClutterPlacementParams, physics: PhysicsParams, scene: ClutterScene, episode: int = 0,
+                   ) -> EpisodeResult:
+    """Run one sampled scene in this process's pool model (see :func:`sample_scene`)."""
+    pool = _pool(p, physics)
+    ks = [0, *(1 + i for i in scene.clutter)]  # pool index of object i
+    pool.reset(scene.container, ks[1:])
+    clutter, clutter_drop_z, clutter_lift = _settle_clutter(pool, scene, p, physics)
+    m, d = pool.model, pool.data
+    if clutter.status in ("diverged", "left_world"):  # no bottle released: the episode ends here
+        parked = d.qpos[pool.qpos_adr[0] : pool.qpos_adr[0] + 7].copy()
+        return _tabulate(pool, scene, episode, ks, clutter, None, parked, np.full(len(ks), math.nan), clutter_lift,
+                         math.nan)
+    mujoco.mj_kinematics(m, d)
+    clutter_top = max((pool.top_z(k) for k in ks[1:]), default=0.0)
+    release_z = _release_manipuland(pool, scene, p, clutter_top)
+    release_pose = d.qpos[pool.qpos_adr[0] : pool.qpos_adr[0] + 7].copy()
+    drop_z = np.concatenate([[release_z], clutter_drop_z])
+    start = d.time
+    fall_s = math.sqrt(2 * max(release_z, 1e-3) / 9.81)
+    out = settle(m, d, [pool.bodies[k] for k in ks], physics, min_time_s=start + fall_s)
+    final = _Phase(out.status, out.time_s, out.steps, out.times_s, out.poses)
+    return _tabulate(pool, scene, episode, ks, clutter, final, release_pose, drop_z, clutter_lift, clutter_top)
+
+
+def _trajectory(clutter: _Phase, final: _Phase | None, release_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Both phases as one trajectory (T, n_objects, 7); the bottle waits at its release pose first."""
+    waiting = np.broadcast_to(release_pose, (len(clutter.times_s), 1, 7))
+    times = clutter.times_s
+    poses = np.concatenate([waiting, clutter.poses], axis=1)
+    if final is None:
+        return times, poses
+    # settle() starts its record at t = 0; the phase really starts where the clutter ended.
+    return np.concatenate([times, final.times_s[1:]]), np.concatenate([poses, final.poses[1:]])
+
+
+def _tabulate(pool: PoolScene, scene: ClutterScene, episode: int, ks: list[int], clutter: _Phase,
+              final: _Phase | None, release_pose: np.ndarray, drop_z: np.ndarray, clutter_lift: np.ndarray,
+              clutter_top: float) -> EpisodeResult:
+    """The episode's rows, trajectory and drawing; ``final`` is None when the clutter phase broke."""
+    container = scene.container
+    last = final or clutter
+    valid = final is not None and final.status != "diverged"
+    times, poses = _trajectory(clutter, final, release_pose)
+    episode_row = {
+        "episode": episode, "status": last.status, "settle_time_s": last.time_s,
+        "sim_steps": clutter.steps + (final.steps if final else 0), "n_objects": len(ks),
+        "container_x_m": container.x_m, "container_y_m": container.y_m, "container_yaw_rad": container.yaw_rad,
+        "container_scale_x": scene.scale[0], "container_scale_y": scene.scale[1], "container_scale_z": scene.scale[2],
+        "container_inner_x_m": container.inner_x_m, "container_inner_y_m": container.inner_y_m,
+        "container_height_m": container.height_m, "container_floor_z_m": container.floor_z_m,
+        "wall_thickness_m": container.wall_m,
+        "assets_dir": pool.assets_dir, "n_clutter": len(ks) - 1,
+        "clutter_status": clutter.status, "clutter_settle_time_s": clutter.time_s,
+        "clutter_top_z_m": clutter_top,
+    }
+    touches = _touches(pool, ks) if valid else [None] * len(ks)
+    lifts = np.concatenate([[0.0], clutter_lift])
+    object_rows = [
+        _object_row(pool, scene, episode, i, k, drop_z[i], lifts[i], touches[i], valid)
+        for i, k in enumerate(ks)
+    ]
+    frame = f"e{episode}"
+    boxes = container.scene_boxes(f"{frame}/container") + [
+        SceneBox(f"{frame}/o{i}", f"{frame}/o{i}", tuple(pool.shapes[k].asset.box_pos_m),
+                 tuple(pool.shapes[k].asset.box_quat_wxyz), tuple(2 * pool.shapes[k].asset.box_half_extents_m),
+                 MANIPULAND_RGBA if i == 0 else CLUTTER_RGBA)
+        for i, k in enumerate(ks)
+    ]
+    return EpisodeResult(episode_row, object_rows, times, poses, boxes,
+                         {f"{frame}/container": ((container.x_m, container.y_m, 0.0), container.quaternion_wxyz())})
+
+
+def _object_row(pool: PoolScene, scene: ClutterScene, episode: int, i: int, k: int, drop_z: float, lift: float,
+                touch: dict | None, valid: bool) -> dict:
+    asset = pool.shapes[k].asset
+    a, v = pool.qpos_adr[k], pool.qvel_adr[k]
+    final = pool.data.qpos[a : a + 7] if valid else np.full(7, math.nan)
+    touch = touch or {"container": set(), "objects": set(), "ground": False, "supports": set()}
+    return {
+        "episode": episode, "object": i, "asset": asset.name, "role": "manipuland" if i == 0 else "clutter",
+        "collision": pool.shapes[k].collision,
+        "mass_kg": float(pool.model.body_mass[pool.bodies[k]]),
+        "centroid_x_m": asset.centroid_m[0], "centroid_y_m": asset.centroid_m[1], "centroid_z_m": asset.centroid_m[2],
+        "drop_offset_x_m": scene.offsets[i, 0], "drop_offset_y_m": scene.offsets[i, 1], "drop_z_m": drop_z,
+        "drop_roll_rad": scene.euler[i, 0], "drop_pitch_rad": scene.euler[i, 1], "drop_yaw_rad": scene.euler[i, 2],
+        "rectified_lift_m": lift,
+        **{f"final_{key}": float(value) for key, value in zip(("x_m", "y_m", "z_m", "qw", "qx", "qy", "qz"), final)},
+        "final_speed_m_s": float(np.linalg.norm(pool.data.qvel[v : v + 3])) if valid else math.nan,
+        "final_angular_speed_rad_s": float(np.linalg.norm(pool.data.qvel[v + 3 : v + 6])) if valid else math.nan,
+        "container_contacts": len(touch["container"]), "object_contacts": len(touch["objects"]),
+        "ground_contact": touch["ground"],
+        **{f"supported_by_{s}": s in touch["supports"] for s in ("floor", "wall", "object", "ground")},
+    }
+
+
+def _touches(pool: PoolScene, ks: list[int]) -> list[dict]:
+    """Per object: container parts, other objects and ground touched, and what holds it up.
+
+    A touch is a contact within 1 mm (as :func:`stages.tasks.physics.body_contacts`); it
+    *supports* an object when the contact normal, pointing into that object, is within
+    60 degrees of up.
+    """
+    m, d = pool.model, pool.data
+    object_of_body = {pool.bodies[k]: i for i, k in enumerate(ks)}
+    part_of_geom = dict(zip(pool.part_geoms, CONTAINER_PARTS))
+    touches = [{"container": set(), "objects": set(), "ground": False, "supports": set()} for _ in ks]
+    for contact in d.contact[: d.ncon]:
+        if contact.dist > 1e-3:
+            continue
+        g1, g2 = int(contact.geom1), int(contact.geom2)
+        normal_z = float(contact.frame[2])  # the normal points from geom1 to geom2
+        for a, b, up in ((g1, g2, -normal_z), (g2, g1, normal_z)):
+            i = object_of_body.get(int(m.geom_bodyid[a]))
+            if i is None:
+                continue
+            record, other = touches[i], object_of_body.get(int(m.geom_bodyid[b]))
+            supports = up >= SUPPORT_MIN_NORMAL_Z
+            if other is not None and other != i:
+                record["objects"].add(other)
+                kind = "object"
+            elif b in part_of_geom:
+                record["container"].add(part_of_geom[b])
+                kind = "floor" if part_of_geom[b] == "floor" else "wall"
+            elif b == pool.ground:
+                record["ground"] = True
+                kind = "ground"
+            else:
+                continue
+            if supports:
+                record["supports"].add(kind)
+    return touches
+
+
+# --- rebuilding a final scene --------------------------------------------------------
+
+
+def final_scene(episode: dict, objects: list[dict], physics: PhysicsParams) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """The MuJoCo scene of an episode at rest, rebuilt from its table rows (for rendering).
+
+    Bodies ``o<i>`` (the objects' convex parts, geoms ``o<i>/cNN``), the bin ``container``
+    (geoms ``container/<part>``) and the ground plane ``ground``; nothing else. The assets
+    are read from the episode's ``assets_dir`` (the rows name them; the meshes are not in
+    the tables).
+
+    Args:
+        episode: a row of the episodes table (``clutter.episodes``).
+        objects: that episode's rows of the objects table, in object order.
+    """
+    container = Container(
+        episode["container_x_m"], episode["container_y_m"], episode["container_yaw_rad"],
+        episode["container_inner_x_m"], episode["container_inner_y_m"], episode["container_height_m"],
+        episode["wall_thickness_m"],
+    )
+    folder = str(ycb.resolve_assets_dir(episode["assets_dir"]))
+    spec = _base_spec(physics, "clutter_placement")
+    _add_container(spec, container, physics.friction)
+    for i, row in enumerate(objects):
+        shape = ObjectShape.of(ycb.load_asset(folder, row["asset"]), row["collision"])
+        _add_object(spec, shape, f"o{i}", physics, MANIPULAND_RGBA if i == 0 else CLUTTER_RGBA)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    for i, row in enumerate(objects):
+        a = model.jnt_qposadr[model.body_jntadr[model.body(f"o{i}").id]]
+        data.qpos[a : a + 7] = [row[f"final_{k}"] for k in ("x_m", "y_m", "z_m", "qw", "qx", "qy", "qz")]
+    mujoco.mj_forward(model, data)
+    return model, data
+
+
+# --- features ------------------------------------------------------------------------
+
+
+def _column(table: pa.Table, name: str) -> np.ndarray:
+    return table.column(name).to_numpy(zero_copy_only=False)
+
+
+SUPPORT_PRIORITY = (("support_clutter", "clutter"), ("support_rim", "rim"), ("support_floor", "floor"),
+                    ("support_ground", "ground"))
+
+
+def clutter_features(episodes: pa.Table, objects: pa.Table, bounds_tolerance_m: float) -> pa.Table:
+    """One feature row per episode with status ``ok``: the manipuland's (object 0, ``CLUTTER_FEATURES_V1``).
+
+    Success (SPEC A2): the manipuland's centroid (the asset's ``centroid_m`` carried by its
+    final pose) lies within the bin's inner bounds, ``bounds_tolerance_m`` of slack on
+    every side.
+    """
+    ok = episodes.filter(pc.equal(episodes.column("status"), "ok"))
+    manipulands = objects.filter(pc.equal(objects.column("object"), 0))
+    joined = manipulands.join(ok, keys="episode", join_type="inner").sort_by("episode")
+    if joined.num_rows == 0:
+        return CLUTTER_FEATURES_V1.arrow().empty_table()
+    col = lambda name: _column(joined, name)  # noqa: E731 - local shorthand
+    origin_body = np.stack([col("final_x_m"), col("final_y_m"), col("final_z_m")], 1)
+    rotations = quaternion_matrices(np.stack([col("final_qw"), col("final_qx"), col("final_qy"), col("final_qz")], 1))
+    centroid_body = np.stack([col("centroid_x_m"), col("centroid_y_m"), col("centroid_z_m")], 1)
+    centroid = origin_body + np.einsum("nij,nj->ni", rotations, centroid_body)
+    origin = np.stack([col("container_x_m"), col("container_y_m"), col("container_floor_z_m")], 1)
+    local = to_container_frame(centroid[:, None, :], origin, col("container_yaw_rad"))[:, 0, :]
+    hx, hy, height = col("container_inner_x_m") / 2, col("container_inner_y_m") / 2, col("container_height_m")
+    tol = bounds_tolerance_m
+    success = ((np.abs(local[:, 0]) <= hx + tol) & (np.abs(local[:, 1]) <= hy + tol)
+               & (local[:, 2] >= -tol) & (local[:, 2] <= height + tol))
+    rel_x, rel_y = local[:, 0] / hx, local[:, 1] / hy
+    supports = {
+        "support_floor": col("supported_by_floor"), "support_rim": col("supported_by_wall"),
+        "support_clutter": col("supported_by_object"), "support_ground": col("supported_by_ground"),
+    }
+    # The bottle's z axis is its up; folding by |.| makes upright and upside down both "on end".
+    tilt = np.degrees(np.arccos(np.clip(np.abs(rotations[:, 2, 2]), 0.0, 1.0)))
+    return pa.table({
+        "episode": col("episode"),
+        "object": col("object"),
+        "placement": [f"e{e}/o0" for e in col("episode")],
+        "success": success,
+        "rel_x": rel_x,
+        "rel_y": rel_y,
+        "rel_z": local[:, 2] / height,
+        "rel_xy_max": np.maximum(np.abs(rel_x), np.abs(rel_y)),
+        "tilt_deg": tilt,
+        "container_contacts": col("container_contacts"),
+        "object_contacts": col("object_contacts"),
+        "ground_contact": col("ground_contact").astype(np.int64),
+        "centroid_above_rim_m": local[:, 2] - height,
+        **{name: value.astype(np.int64) for name, value in supports.items()},
+        "support": _main_support(supports),
+    })
+
+
+def _main_support(supports: dict[str, np.ndarray]) -> list[str]:
+    """The first support of :data:`SUPPORT_PRIORITY` each row has, else ``none``."""
+    labels = np.full(len(next(iter(supports.values()))), "none", dtype=object)
+    for name, label in reversed(SUPPORT_PRIORITY):
+        labels[supports[name].astype(bool)] = label
+    return labels.tolist()
+
+
+TASKS.add("clutter_placement", Task(
+    name="clutter_placement", params_model=ClutterPlacementParams, episode_schema=CLUTTER_EPISODES_V1,
+    object_schema=CLUTTER_OBJECTS_V1, trajectory_profile=CLUTTER_TRAJECTORY, features_schema=CLUTTER_FEATURES_V1,
+    simulate_episode=simulate_clutter_episode, extract_features=clutter_features, final_scene=final_scene,
+    mode_features=CLUTTER_CLUSTER_FEATURES, feature_words=CLUTTER_FEATURE_WORDS,
+    doc="a mustard bottle released into a bin holding 2 to 5 YCB objects (SPEC A2)",
+))

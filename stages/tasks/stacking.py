@@ -1,0 +1,769 @@
+"""Stacking of YCB boxes (SPEC A3, thesis sec. 4.6): one more box released onto a settled stack.
+
+Sampling, in this order, from the episode's generator (every range is in ``params.yaml``
+under ``tasks.stacking``; metres, radians):
+
+- ``n_stack ~ U{n_stack}`` stack members, each of a type ``~ U(stack_box_types)``, then the
+  placed box's type ``~ U(placed_box_types)``;
+- the face every box stands on, ``~ face_weights`` over (flat: largest face down, side:
+  middle face down, upright: smallest face down), stack members and placed box alike; a
+  stack member whose sampled face is narrower than ``min_stance_ratio`` times the height
+  it gives lies flat instead (thin boxes on edge topple under the boxes above);
+- the stack base pose uniform in SE(2): x, y ~ U[-e, e] (``ground_half_extent_m``), yaw ~ U[-pi, pi);
+- per member above the base: a centre offset from its support's centre of
+  ``U(member_offset_fraction)`` times the support's top-face half extent along each of
+  the support's two horizontal axes, and a yaw step ``~ U(member_yaw_rad)``;
+- the release of the placed box: an offset from the top member's settled centre of
+  ``U(release_offset_fraction)`` times the top face's half extents, per axis, a yaw
+  relative to the top member ``~ U(release_yaw_rad)``, roll and pitch ``~ U(release_tilt_rad)``
+  (extrinsic, after the yaw), a gap ``~ U(release_clearance_m)`` between its lowest corner
+  and the stack's top, and a release velocity: down ``~ U(release_down_speed_m_s)`` and
+  sideways ``~ U(release_side_speed_m_s)`` in a direction ``~ U[-pi, pi)``, the residual
+  motion of a hurried gripper.
+
+The stack is built without overlap (each member's bottom face on its support's top face;
+the boxes are flat, so a member can only touch the one below) and settles; a member that
+moves more than ``stack_collapse_m`` meanwhile ends the episode as ``stack_collapsed``
+before any release, as does a stack still moving after ``stack_settle_s``
+(:data:`schemas.stacking.STACKING_STATUSES`). The placed box, parked
+far above meanwhile, is then released and everything settles
+(:func:`stages.tasks.physics.settle`).
+
+Every box is its YCB oriented bounding box (``assets/ycb/SOURCES.md`` section 3): one box
+geom of the YCB mass in a body whose frame is the mesh frame (:func:`stages.tasks.ycb.add_box_body`),
+so faces are exactly flat and collisions cheap. Compiled models are cached per tuple of
+box types within a worker process; every episode resets the data and sets the whole state,
+so its bytes never depend on what the process ran before.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+from pydantic import Field, field_validator
+
+from pipeline.params import FloatRange, IntRange, Section
+from schemas.stacking import (
+    DISPLACED_M, STACK_CLUSTER_FEATURES, STACK_COLLAPSED, STACK_EPISODES_V1, STACK_FEATURE_WORDS,
+    STACK_FEATURES_V1, STACK_OBJECTS_V1, STACK_OVERLAP, STACK_TRAJECTORY_V1,
+)
+from stages.tasks.base import TASKS, EpisodeResult, SceneBox, Task
+from stages.tasks.physics import PhysicsParams, body_contacts, free_joint_addresses, settle
+from stages.tasks.placement_features import quaternion_matrices
+from stages.tasks.ycb import ASSETS_DIR_DOC, DEFAULT_ASSETS_DIR, YcbAsset, add_box_body, load_asset, resolve_assets_dir
+
+# The YCB objects with six flat faces (SOURCES.md section 3), in the thesis's spirit of
+# "varied YCB box-like objects".
+BOX_TYPES = (
+    "003_cracker_box", "004_sugar_box", "008_pudding_box", "009_gelatin_box", "036_wood_block", "061_foam_brick",
+)
+FACES = ("flat", "side", "upright")  # which face is down: the largest, the middle, the smallest
+STACK_RGBA = (0.6, 0.6, 0.6, 1.0)
+PLACED_RGBA = (0.25, 0.5, 0.85, 1.0)
+GROUND_RGBA = (0.55, 0.4, 0.25, 1.0)
+PARK_Z_M = 1000.0  # the placed box falls freely from here while the stack settles: it never gets near
+STACK_MIN_SETTLE_S = 0.05  # contacts need a few steps to carry the stack before rest can be declared
+OVERLAP_M = 1e-3  # penetration at build time beyond this is an overlap (exactly touching faces give ~0)
+GRAVITY_M_S2 = 9.81
+# MuJoCo's default contact impedance (0.9, 0.95) softens a contact the lighter its bodies
+# are against the load they carry (the regularisation grows with 1 / mass): a 28 g foam
+# brick under a 0.73 kg wood block sinks millimetres and tilts, and a tall stack creeps
+# over within a second or never comes to rest (2.3 % of 1000 sampled stacks collapsed
+# before the release). With impedance 0.99 at the 5 ms step it is 0.5 %, for about 5 %
+# more steps.
+CONTACT_SOLIMP = (0.99, 0.999, 0.001)
+
+
+class StackingParams(Section):
+    """``tasks.stacking`` in ``params.yaml`` (metres, radians, seconds)."""
+
+    episodes: int = Field(5_000, ge=1, le=10_000_000, description="episodes to simulate")
+    assets_dir: str = Field(DEFAULT_ASSETS_DIR, min_length=1, description=ASSETS_DIR_DOC)
+    stack_box_types: tuple[str, ...] = BOX_TYPES
+    placed_box_types: tuple[str, ...] = BOX_TYPES
+    n_stack: IntRange(1, 8) = (1, 4)
+    face_weights: tuple[float, float, float] = Field(
+        (0.6, 0.3, 0.1), description="probabilities of standing on the largest, middle and smallest face"
+    )
+    min_stance_ratio: float = Field(
+        0.45, ge=0.0, le=10.0,
+        description="a stack member stands on a side or end face only if that face's shorter side is at least "
+                    "this times the member's height; otherwise flat (a narrow edge topples under the boxes above)",
+    )
+    ground_half_extent_m: float = Field(1.0, ge=0.0, le=5.0, description="stack base x, y ~ U[-e, e]")
+    member_offset_fraction: FloatRange(-1.0, 1.0) = (-0.3, 0.3)
+    member_yaw_rad: FloatRange(-math.pi, math.pi) = (-0.4, 0.4)
+    release_offset_fraction: FloatRange(-5.0, 5.0) = (-1.2, 1.2)
+    release_yaw_rad: FloatRange(-math.pi, math.pi) = (-0.5, 0.5)
+    release_tilt_rad: FloatRange(-math.pi / 2, math.pi / 2) = (-0.3, 0.3)
+    release_clearance_m: FloatRange(0.0, 1.0) = (0.005, 0.05)
+    release_down_speed_m_s: FloatRange(0.0, 5.0) = (0.0, 0.3)
+    release_side_speed_m_s: FloatRange(0.0, 5.0) = (0.0, 0.3)
+    stack_settle_s: float = Field(2.0, gt=0.0, le=10.0, description="longest settle of the stack before the release")
+    stack_collapse_m: float = Field(
+        0.01, gt=0.0, le=1.0, description="a member moving more while the stack settles: status stack_collapsed"
+    )
+    workspace_m: float = Field(0.6, gt=0.0, le=10.0, description="side of the virtual workspace (container_* columns)")
+    contact_solimp: tuple[float, float, float] = Field(
+        CONTACT_SOLIMP, description="MuJoCo solimp (d0, dwidth, width in m) of every geom; see CONTACT_SOLIMP"
+    )
+
+    @field_validator("stack_box_types", "placed_box_types")
+    @classmethod
+    def _known_boxes(cls, value: tuple[str, ...]) -> tuple[str, ...]:
+        unknown = [v for v in value if v not in BOX_TYPES]
+        if not value or unknown:
+            raise ValueError(f"expected a non-empty list of YCB boxes among {list(BOX_TYPES)}, unknown {unknown}")
+        return value
+
+    @field_validator("contact_solimp")
+    @classmethod
+    def _solimp(cls, value: tuple[float, float, float]) -> tuple[float, float, float]:
+        d0, d_width, width = value
+        if not (0.0 < d0 < 1.0 and 0.0 < d_width < 1.0 and 0.0 < width <= 0.1):
+            raise ValueError("expected (d0, dwidth, width_m) with 0 < d0, dwidth < 1 and 0 < width_m <= 0.1")
+        return value
+
+    @field_validator("face_weights")
+    @classmethod
+    def _weights(cls, value: tuple[float, float, float]) -> tuple[float, float, float]:
+        if min(value) < 0 or sum(value) <= 0:
+            raise ValueError("expected three non-negative weights (flat, side, upright) with a positive sum")
+        return value
+
+
+# --- assets and compiled models -------------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=8)
+def _folder(setting: str, cwd: str) -> str:
+    """The absolute asset folder of a setting; ``cwd`` (the working directory) resolves a relative one."""
+    return str(resolve_assets_dir(setting, Path(cwd)))
+
+
+@functools.lru_cache(maxsize=8)
+def _assets(folder: str, names: tuple[str, ...]) -> dict[str, YcbAsset]:
+    """The named assets of ``folder``, read and validated once per process."""
+    return {name: load_asset(folder, name) for name in names}
+
+
+def stacking_assets(p: StackingParams) -> dict[str, YcbAsset]:
+    """Every box type the params name, by folder name.
+
+    Raises:
+        InputError: A missing or unreadable asset folder, ``meta.json`` or collision part,
+            or a mass that is not positive (:func:`stages.tasks.ycb.load_asset`).
+    """
+    names = tuple(sorted(set(p.stack_box_types) | set(p.placed_box_types)))
+    return _assets(_folder(p.assets_dir, os.getcwd()), names)
+
+
+def build_spec(assets: tuple[YcbAsset, ...], physics: PhysicsParams,
+               solimp: tuple[float, float, float] = CONTACT_SOLIMP) -> mujoco.MjSpec:
+    """The scene: the ground plane ``ground`` and one free box body ``o<i>`` per asset, in order.
+
+    The last asset is the placed box. Nothing else has a geom (the render stage's contract).
+    ``solimp`` is MuJoCo's (d0, dwidth, width) of every geom, with the default midpoint and power.
+    """
+    spec = mujoco.MjSpec()
+    spec.modelname = "stacking"
+    spec.option.timestep = physics.timestep_s
+    spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{physics.integrator.upper()}")
+    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    spec.visual.headlight.diffuse = [0.5, 0.5, 0.5]
+    spec.worldbody.add_light(pos=[0.0, 0.0, 4.0], dir=[0.0, 0.0, -1.0], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
+    f = physics.friction
+    spec.worldbody.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[50.0, 50.0, 0.1],
+                            friction=[f, 0.005, 0.0001], rgba=list(GROUND_RGBA))
+    for i, asset in enumerate(assets):
+        add_box_body(spec.worldbody, asset, f"o{i}", f, rgba=PLACED_RGBA if i == len(assets) - 1 else STACK_RGBA)
+    for geom in spec.geoms:
+        geom.solimp = [*solimp, 0.5, 2.0]
+    return spec
+
+
+@dataclass(frozen=True)
+class _Sim:
+    """A compiled scene and what the episode loop looks up in it (one per tuple of box types).
+
+    Attributes:
+        body_ids: body id of object ``o<i>``, in object order.
+        qpos_adr, qvel_adr: start of each object's free joint in ``qpos`` (7) and ``qvel`` (6).
+        object_of_geom: object index of every geom, -1 for the ground.
+        geoms: geom id of every object's box.
+    """
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    body_ids: list[int]
+    qpos_adr: np.ndarray
+    qvel_adr: np.ndarray
+    object_of_geom: np.ndarray
+    geoms: list[int]
+
+    def poses(self) -> np.ndarray:
+        """Body poses (n, 7) ``[x, y, z, qw, qx, qy, qz]`` of every object (a copy)."""
+        return self.data.qpos[(self.qpos_adr[:, None] + np.arange(7)).ravel()].reshape(-1, 7).copy()
+
+    def set_pose(self, i: int, pose: np.ndarray) -> None:
+        self.data.qpos[self.qpos_adr[i] : self.qpos_adr[i] + 7] = pose
+
+
+_DATA: dict[int, mujoco.MjData] = {}  # model signature -> the process's one MjData for it
+
+
+def _data_for(model: mujoco.MjModel) -> mujoco.MjData:
+    """An MjData for ``model``, shared by every model of the same structure (MuJoCo's signature).
+
+    Allocating one takes 0.5 ms; models that differ only in box sizes and masses have the
+    same signature, so MuJoCo accepts one data for all of them. Every episode resets it.
+    """
+    if model.signature not in _DATA:
+        _DATA[model.signature] = mujoco.MjData(model)
+    return _DATA[model.signature]
+
+
+@functools.lru_cache(maxsize=2048)  # a model is about 30 kB
+def _compiled(folder: str, names: tuple[str, ...], timestep_s: float, integrator: str, friction: float,
+              solimp: tuple[float, float, float]) -> _Sim:
+    """A compiled scene per tuple of box types (and model options), per process.
+
+    Building and compiling one takes about 0.4 ms, a twentieth of an episode's CPU; the
+    cache saves it for the box tuples that recur (those of 1 or 2 stack members soon do).
+    Callers never change the model and reset the data at every episode start, so sharing
+    is safe.
+    """
+    physics = PhysicsParams(timestep_s=timestep_s, integrator=integrator, friction=friction)
+    assets = _assets(folder, tuple(sorted(set(names))))
+    model = build_spec(tuple(assets[n] for n in names), physics, solimp).compile()
+    body_ids = [model.body(f"o{i}").id for i in range(len(names))]
+    qpos_adr, qvel_adr = free_joint_addresses(model, body_ids)
+    object_of_geom = np.array([body_ids.index(b) if b in body_ids else -1 for b in model.geom_bodyid], dtype=int)
+    geoms = [model.geom(f"o{i}/box").id for i in range(len(names))]
+    return _Sim(model, _data_for(model), body_ids, qpos_adr, qvel_adr, object_of_geom, geoms)
+
+
+# --- geometry ----------------------------------------------------------------------------
+
+
+def rot_z(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def face_matrix(rest_axis: int) -> np.ndarray:
+    """Rotation taking box axis ``rest_axis`` to world z, ``rest_axis + 1`` to x, ``+ 2`` to y (cyclic: det +1)."""
+    m = np.zeros((3, 3))
+    for world, box in enumerate(((rest_axis + 1) % 3, (rest_axis + 2) % 3, rest_axis)):
+        m[world, box] = 1.0
+    return m
+
+
+def rest_axis_of(asset: YcbAsset, face: str, min_stance_ratio: float = 0.0) -> int:
+    """Box axis pointing up when the box stands on ``face`` (flat: the shortest axis up).
+
+    A face whose shorter side is below ``min_stance_ratio`` times the height it gives is
+    replaced by the flat one.
+    """
+    order = np.argsort(asset.box_half_extents_m, kind="stable")
+    axis = int(order[FACES.index(face)])
+    half = asset.box_half_extents_m
+    footprint = min(half[(axis + 1) % 3], half[(axis + 2) % 3])
+    return axis if footprint >= min_stance_ratio * half[axis] else int(order[0])
+
+
+def box_rotation(yaw: float, rest_axis: int, roll: float = 0.0, pitch: float = 0.0) -> np.ndarray:
+    """Box-to-world rotation: stand on the face, yaw about z, then tilt about world x, then world y."""
+    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+    about_x = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    about_y = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+    tilt = about_y @ about_x
+    return tilt @ rot_z(yaw) @ face_matrix(rest_axis)
+
+
+def face_half(asset: YcbAsset, rest_axis: int) -> np.ndarray:
+    """Half extents (m) of the top (and bottom) face along the box's yaw direction and 90 degrees left of it."""
+    h = asset.box_half_extents_m
+    return np.array([h[(rest_axis + 1) % 3], h[(rest_axis + 2) % 3]])
+
+
+def half_height(rotation: np.ndarray, half_extents: np.ndarray) -> float:
+    """Half of a box's vertical extent (m) for a box-to-world ``rotation``."""
+    return float(np.abs(rotation[2]) @ half_extents)
+
+
+def _quat_matrix(q_wxyz: np.ndarray) -> np.ndarray:
+    m = np.empty(9)
+    mujoco.mju_quat2Mat(m, np.asarray(q_wxyz, dtype=float))
+    return m.reshape(3, 3)
+
+
+def body_pose(asset: YcbAsset, centre: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    """Body (mesh frame) pose ``[x, y, z, qw, qx, qy, qz]`` that puts the box at ``centre``, box-to-world ``rotation``."""
+    r_body = rotation @ _quat_matrix(asset.box_quat_wxyz).T
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, r_body.ravel())
+    return np.concatenate([centre - r_body @ asset.box_pos_m, quat])
+
+
+# --- scenes ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class StackScene:
+    """One episode's explicit values (metres, radians, world axes), sampled or written by hand.
+
+    Attributes:
+        assets: the stack members bottom-up, then the placed box.
+        rest_axes: per box, the box axis pointing up in its nominal pose.
+        base_xy, base_yaw_rad: the bottom member's centre and yaw.
+        offsets_m: (n_stack, 2) each member's centre offset from its support's centre along the
+            support's yaw direction and 90 degrees left of it (row 0, the base: zeros).
+        yaw_steps_rad: (n_stack,) each member's yaw minus its support's (entry 0: 0).
+        release_offset_m: the placed box's centre offset from the top member's settled centre,
+            along the top member's yaw axes.
+        release_yaw_rad: the placed box's yaw minus the top member's.
+        release_roll_rad, release_pitch_rad: tilts about world x, then world y.
+        release_clearance_m: gap between its lowest corner and the stack's highest point.
+        release_velocity_m_s: its linear velocity at release (world frame).
+    """
+
+    assets: tuple[YcbAsset, ...]
+    rest_axes: tuple[int, ...]
+    base_xy: tuple[float, float]
+    base_yaw_rad: float
+    offsets_m: np.ndarray
+    yaw_steps_rad: np.ndarray
+    release_offset_m: tuple[float, float]
+    release_yaw_rad: float
+    release_roll_rad: float
+    release_pitch_rad: float
+    release_clearance_m: float
+    release_velocity_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @property
+    def n_stack(self) -> int:
+        return len(self.assets) - 1
+
+    def yaws(self) -> np.ndarray:
+        """Nominal world yaw of every stack member (rad)."""
+        return self.base_yaw_rad + np.cumsum(self.yaw_steps_rad)
+
+
+def sample_scene(p: StackingParams, rng: np.random.Generator) -> StackScene:
+    """Draw one scene from ``rng`` in the fixed order of the module docstring."""
+    assets = stacking_assets(p)
+    n = int(rng.integers(p.n_stack[0], p.n_stack[1] + 1))
+    names = [p.stack_box_types[i] for i in rng.integers(0, len(p.stack_box_types), size=n)]
+    names.append(p.placed_box_types[int(rng.integers(0, len(p.placed_box_types)))])
+    weights = np.asarray(p.face_weights) / sum(p.face_weights)
+    faces = [FACES[i] for i in rng.choice(3, size=n + 1, p=weights)]
+    chosen = tuple(assets[name] for name in names)
+    rest_axes = tuple(rest_axis_of(a, face, p.min_stance_ratio if k < n else 0.0)
+                      for k, (a, face) in enumerate(zip(chosen, faces)))
+    e = p.ground_half_extent_m
+    base_xy = tuple(float(v) for v in rng.uniform(-e, e, size=2))
+    base_yaw = float(rng.uniform(-math.pi, math.pi))
+    fractions = rng.uniform(*p.member_offset_fraction, size=(n - 1, 2))
+    steps = rng.uniform(*p.member_yaw_rad, size=n - 1)
+    release_fraction = rng.uniform(*p.release_offset_fraction, size=2)
+    release_yaw, roll, pitch = rng.uniform(*p.release_yaw_rad), *rng.uniform(*p.release_tilt_rad, size=2)
+    clearance = rng.uniform(*p.release_clearance_m)
+    down, side = rng.uniform(*p.release_down_speed_m_s), rng.uniform(*p.release_side_speed_m_s)
+    heading = rng.uniform(-math.pi, math.pi)
+    # Offsets are fractions of the supporting face, so one range suits every box size.
+    supports = np.array([face_half(a, r) for a, r in zip(chosen[:n], rest_axes[:n])])
+    offsets = np.concatenate([np.zeros((1, 2)), fractions * supports[:-1]])
+    release = release_fraction * supports[-1]
+    return StackScene(chosen, rest_axes, base_xy, base_yaw, offsets, np.concatenate([[0.0], steps]),
+                      (float(release[0]), float(release[1])), float(release_yaw), float(roll), float(pitch),
+                      float(clearance), (side * math.cos(heading), side * math.sin(heading), -down))
+
+
+def nominal_stack(scene: StackScene) -> tuple[np.ndarray, np.ndarray]:
+    """Box centres (n_stack, 3) and box-to-world rotations (n_stack, 3, 3) of the stack as built.
+
+    Each member's bottom face lies exactly on its support's top face.
+    """
+    n = scene.n_stack
+    yaws = scene.yaws()
+    centres, rotations = np.zeros((n, 3)), np.zeros((n, 3, 3))
+    for k in range(n):
+        rotations[k] = box_rotation(yaws[k], scene.rest_axes[k])
+        up = scene.assets[k].box_half_extents_m[scene.rest_axes[k]]
+        if k == 0:
+            centres[k] = (*scene.base_xy, up)
+            continue
+        down = scene.assets[k - 1].box_half_extents_m[scene.rest_axes[k - 1]]
+        shift = rot_z(yaws[k - 1])[:, :2] @ scene.offsets_m[k]
+        centres[k] = centres[k - 1] + shift + (0.0, 0.0, down + up)
+    return centres, rotations
+
+
+# --- simulation ---------------------------------------------------------------------------
+
+
+@dataclass
+class _Run:
+    """The outcome of one episode's simulation, filled phase by phase."""
+
+    status: str = "ok"
+    steps: int = 0
+    stack_settle_s: float = 0.0
+    stack_top_m: float = math.nan
+    release: np.ndarray | None = None  # placed box body pose at release (7,)
+    times: list = field(default_factory=list)  # per phase: recorded times (T,)
+    poses: list = field(default_factory=list)  # per phase: body poses (T, n objects, 7)
+    initial: np.ndarray | None = None  # (n + 1, 7) body poses after the stack settled / at release
+    initial_com: np.ndarray | None = None  # (n + 1, 3)
+
+
+def _overlaps(sim: _Sim) -> bool:
+    """True if two boxes interpenetrate by more than :data:`OVERLAP_M` in the current state."""
+    mujoco.mj_forward(sim.model, sim.data)
+    objects = sim.object_of_geom
+    return any(objects[c.geom1] >= 0 and objects[c.geom2] >= 0 and c.dist < -OVERLAP_M
+               for c in sim.data.contact[: sim.data.ncon])
+
+
+def _stack_top(sim: _Sim, n: int) -> float:
+    """Highest corner z (m) of the first ``n`` boxes (the stack) in the current state."""
+    data, size = sim.data, sim.model.geom_size
+    return max(float(data.geom_xpos[g][2]) + half_height(data.geom_xmat[g].reshape(3, 3), size[g])
+               for g in sim.geoms[:n])
+
+
+def _with_placed(poses: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """Stack poses (T, n, 7) with the placed box's fixed ``pose`` appended as object n (playback)."""
+    return np.concatenate([poses, np.broadcast_to(pose, (len(poses), 1, 7))], axis=1)
+
+
+def _settle_stack(sim: _Sim, scene: StackScene, p: StackingParams, physics: PhysicsParams, run: _Run) -> None:
+    """Build the stack, park the placed box far above, settle the stack; a failure sets ``run.status``."""
+    n = scene.n_stack
+    centres, rotations = nominal_stack(scene)
+    for k in range(n):
+        sim.set_pose(k, body_pose(scene.assets[k], centres[k], rotations[k]))
+    sim.set_pose(n, np.array([*scene.base_xy, PARK_Z_M, 1.0, 0.0, 0.0, 0.0]))
+    if _overlaps(sim):
+        run.status = STACK_OVERLAP
+        run.initial, run.initial_com = sim.poses(), sim.data.xipos[sim.body_ids].copy()
+        run.times, run.poses = [np.zeros(1)], [run.initial[None]]
+        return
+    segment = physics.model_copy(update={"time_limit_s": p.stack_settle_s})
+    out = settle(sim.model, sim.data, sim.body_ids[:n], segment, min_time_s=STACK_MIN_SETTLE_S)
+    run.steps, run.stack_settle_s = out.steps, out.time_s
+    run.times, run.poses = [out.times_s], [out.poses]
+    mujoco.mj_forward(sim.model, sim.data)  # geom poses of the final state (settle leaves them a step behind)
+    moved = float(np.linalg.norm(sim.data.xipos[sim.body_ids[:n]] - centres, axis=1).max())
+    if out.status in ("diverged", "left_world"):
+        run.status = out.status
+    elif moved > p.stack_collapse_m or out.status == "timeout":  # still moving after stack_settle_s: tipping
+        run.status = STACK_COLLAPSED
+    else:
+        run.stack_top_m = _stack_top(sim, n)
+    if run.status != "ok":  # never released: the placed box stays parked in the playback
+        run.poses[0] = _with_placed(run.poses[0], sim.poses()[n])
+
+
+def _release(sim: _Sim, scene: StackScene, run: _Run) -> None:
+    """Put the placed box at its release pose and velocity above the settled stack."""
+    n = scene.n_stack
+    asset, top_yaw = scene.assets[n], scene.yaws()[n - 1]
+    rotation = box_rotation(top_yaw + scene.release_yaw_rad, scene.rest_axes[n], scene.release_roll_rad,
+                            scene.release_pitch_rad)
+    centre = sim.data.xipos[sim.body_ids[n - 1]].copy()
+    centre[:2] += rot_z(top_yaw)[:2, :2] @ np.asarray(scene.release_offset_m)
+    centre[2] = run.stack_top_m + half_height(rotation, asset.box_half_extents_m) + scene.release_clearance_m
+    run.release = body_pose(asset, centre, rotation)
+    sim.set_pose(n, run.release)
+    sim.data.qvel[sim.qvel_adr[n] : sim.qvel_adr[n] + 6] = (*scene.release_velocity_m_s, 0.0, 0.0, 0.0)
+    mujoco.mj_forward(sim.model, sim.data)
+    run.initial, run.initial_com = sim.poses(), sim.data.xipos[sim.body_ids].copy()
+    run.poses[0] = _with_placed(run.poses[0], run.release)  # it waited at its release pose meanwhile
+
+
+def _drop(sim: _Sim, scene: StackScene, physics: PhysicsParams, run: _Run) -> None:
+    """Let the placed box fall onto the stack and everything come to rest."""
+    start = sim.data.time
+    fall_s = math.sqrt(2.0 * max(scene.release_clearance_m, 1e-3) / GRAVITY_M_S2)
+    out = settle(sim.model, sim.data, sim.body_ids, physics, min_time_s=start + fall_s)
+    out.times_s[0] = start  # settle counts from 0; this segment follows the stack's
+    run.times.append(out.times_s[1:])
+    run.poses.append(out.poses[1:])
+    run.steps += out.steps
+    run.status = out.status
+
+
+def simulate_scene(scene: StackScene, p: StackingParams, physics: PhysicsParams, episode: int = 0) -> EpisodeResult:
+    """Build and settle the stack, release the placed box, settle, and tabulate the outcome.
+
+    ``scene.assets`` must be those of ``p.assets_dir`` (the compiled model is cached by their names).
+    """
+    names = tuple(a.name for a in scene.assets)
+    sim = _compiled(_folder(p.assets_dir, os.getcwd()), names, physics.timestep_s, physics.integrator,
+                    physics.friction, p.contact_solimp)
+    mujoco.mj_resetData(sim.model, sim.data)  # nothing of the previous episode survives
+    run = _Run()
+    _settle_stack(sim, scene, p, physics, run)
+    if run.status == "ok":
+        _release(sim, scene, run)
+        _drop(sim, scene, physics, run)
+    return _tabulate(sim, scene, p, run, episode)
+
+
+def simulate_stacking_episode(p: StackingParams, physics: PhysicsParams, episode: int,
+                              rng: np.random.Generator) -> EpisodeResult:
+    """Sample and simulate one stacking episode (the task's ``simulate_episode``)."""
+    return simulate_scene(sample_scene(p, rng), p, physics, episode)
+
+
+# --- tables ---------------------------------------------------------------------------------
+
+
+def _touches(sim: _Sim) -> tuple[np.ndarray, list[set[int]]]:
+    """Per object: touches the ground, and the set of other objects it touches (current state)."""
+    objects = sim.object_of_geom
+    count = len(sim.body_ids)
+    ground = np.zeros(count, dtype=bool)
+    others: list[set[int]] = [set() for _ in range(count)]
+    for g1, g2 in body_contacts(sim.model, sim.data):
+        a, b = objects[g1], objects[g2]
+        if a >= 0 and b >= 0:
+            others[a].add(int(b))
+            others[b].add(int(a))
+        elif max(a, b) >= 0:
+            ground[max(a, b)] = True
+    return ground, others
+
+
+def _pose_dict(prefix: str, pose: np.ndarray, com: np.ndarray) -> dict[str, float]:
+    keys = ("x_m", "y_m", "z_m", "qw", "qx", "qy", "qz")
+    row = {f"{prefix}_{k}": float(v) for k, v in zip(keys, pose)}
+    row.update({f"{prefix}_com_{a}_m": float(v) for a, v in zip("xyz", com)})
+    return row
+
+
+def _tabulate(sim: _Sim, scene: StackScene, p: StackingParams, run: _Run, episode: int) -> EpisodeResult:
+    """The episode's row, its object rows and its trajectory."""
+    n, data = scene.n_stack, sim.data
+    count = n + 1
+    valid = run.status not in ("diverged", STACK_OVERLAP)  # a state worth recording (overlap: never simulated)
+    nan7, nan3 = np.full(7, math.nan), np.full(3, math.nan)
+    if valid:
+        mujoco.mj_forward(sim.model, data)  # contacts of the final state
+        ground, others = _touches(sim)
+    else:
+        ground, others = np.zeros(count, dtype=bool), [set() for _ in range(count)]
+    yaws = scene.yaws()
+    rows = []
+    for i, asset in enumerate(scene.assets):
+        placed = i == n
+        released = not placed or run.release is not None
+        keep = valid and released
+        a, v = sim.qpos_adr[i], sim.qvel_adr[i]
+        rows.append({
+            "episode": episode, "object": i, "asset": asset.name, "role": "placed" if placed else "stack", "level": i,
+            "rest_axis": scene.rest_axes[i], "mass_kg": float(sim.model.body_mass[sim.body_ids[i]]),
+            **{f"box_half_{k}_m": float(h) for k, h in zip("xyz", asset.box_half_extents_m)},
+            **{f"box_pos_{k}_m": float(h) for k, h in zip("xyz", asset.box_pos_m)},
+            **{f"box_q{k}": float(h) for k, h in zip("wxyz", asset.box_quat_wxyz)},
+            "offset_u_m": 0.0 if placed else float(scene.offsets_m[i, 0]),
+            "offset_v_m": 0.0 if placed else float(scene.offsets_m[i, 1]),
+            "yaw_rad": float(yaws[n - 1] + scene.release_yaw_rad if placed else yaws[i]),
+            **_pose_dict("initial", run.initial[i] if released and run.initial is not None else nan7,
+                         run.initial_com[i] if released and run.initial_com is not None else nan3),
+            **_pose_dict("final", data.qpos[a : a + 7] if keep else nan7,
+                         data.xipos[sim.body_ids[i]] if keep else nan3),
+            "final_speed_m_s": float(np.linalg.norm(data.qvel[v : v + 3])) if keep else math.nan,
+            "final_angular_speed_rad_s": float(np.linalg.norm(data.qvel[v + 3 : v + 6])) if keep else math.nan,
+            "ground_contact": bool(keep and ground[i]), "object_contacts": len(others[i]) if keep else 0,
+            "support_contact": bool(keep and i > 0 and (i - 1) in others[i]),
+        })
+    times, poses = np.concatenate(run.times), np.concatenate(run.poses)
+    row = _episode_row(scene, p, run, episode, data.time)
+    return EpisodeResult(row, rows, times, poses, _scene_boxes(scene, episode))
+
+
+def _episode_row(scene: StackScene, p: StackingParams, run: _Run, episode: int, time_s: float) -> dict:
+    placed = scene.assets[-1]
+    placed_height = math.nan
+    if run.release is not None:
+        r_body = _quat_matrix(run.release[3:])
+        placed_height = 2 * half_height(r_body @ _quat_matrix(placed.box_quat_wxyz), placed.box_half_extents_m)
+    return {
+        "episode": episode, "status": run.status, "settle_time_s": float(time_s), "sim_steps": run.steps,
+        "n_objects": len(scene.assets),
+        "container_x_m": scene.base_xy[0], "container_y_m": scene.base_xy[1], "container_yaw_rad": scene.base_yaw_rad,
+        "container_scale_x": 1.0, "container_scale_y": 1.0, "container_scale_z": 1.0,
+        "container_inner_x_m": p.workspace_m, "container_inner_y_m": p.workspace_m,
+        "container_height_m": run.stack_top_m + placed_height if run.release is not None else _nominal_height(scene),
+        "container_floor_z_m": 0.0, "wall_thickness_m": 0.0,
+        "n_stack": scene.n_stack, "base_x_m": scene.base_xy[0], "base_y_m": scene.base_xy[1],
+        "base_yaw_rad": scene.base_yaw_rad, "stack_settle_s": run.stack_settle_s, "stack_height_m": run.stack_top_m,
+        "release_offset_u_m": scene.release_offset_m[0], "release_offset_v_m": scene.release_offset_m[1],
+        "release_yaw_rad": scene.release_yaw_rad, "release_roll_rad": scene.release_roll_rad,
+        "release_pitch_rad": scene.release_pitch_rad, "release_clearance_m": scene.release_clearance_m,
+        "release_vx_m_s": scene.release_velocity_m_s[0], "release_vy_m_s": scene.release_velocity_m_s[1],
+        "release_vz_m_s": scene.release_velocity_m_s[2],
+    }
+
+
+def _nominal_height(scene: StackScene) -> float:
+    """Height (m) of the stack as built plus the placed box on its rest face: the workspace of an unreleased episode."""
+    return float(sum(a.box_half_extents_m[r] * 2 for a, r in zip(scene.assets, scene.rest_axes)))
+
+
+def _scene_boxes(scene: StackScene, episode: int) -> list[SceneBox]:
+    frame = f"e{episode}"
+    return [
+        SceneBox(f"{frame}/o{i}", f"{frame}/o{i}", tuple(map(float, a.box_pos_m)), tuple(map(float, a.box_quat_wxyz)),
+                 tuple(float(2 * h) for h in a.box_half_extents_m), PLACED_RGBA if i == scene.n_stack else STACK_RGBA)
+        for i, a in enumerate(scene.assets)
+    ]
+
+
+def final_scene(episode: dict, objects: list[dict], physics: PhysicsParams) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """The episode's scene at rest, rebuilt from its table rows (for rendering; a fresh model the caller may edit).
+
+    The boxes come from the rows themselves (size, box pose in the body frame, mass), so no
+    asset folder is read.
+    """
+    assets = tuple(_asset_from_row(row) for row in objects)
+    model = build_spec(assets, physics).compile()
+    data = mujoco.MjData(model)
+    for i, row in enumerate(objects):
+        a = model.jnt_qposadr[model.body_jntadr[model.body(f"o{i}").id]]
+        data.qpos[a : a + 7] = [row[f"final_{k}"] for k in ("x_m", "y_m", "z_m", "qw", "qx", "qy", "qz")]
+    mujoco.mj_forward(model, data)
+    return model, data
+
+
+def _asset_from_row(row: dict) -> YcbAsset:
+    """The box of an objects-table row, as a :class:`YcbAsset` with no collision parts."""
+    half = np.array([row[f"box_half_{k}_m"] for k in "xyz"])
+    return YcbAsset(
+        name=row["asset"], kind="box", mass_kg=row["mass_kg"], density_kg_m3=row["mass_kg"] / float(np.prod(2 * half)),
+        bounds_m=np.zeros((2, 3)), centroid_m=np.zeros(3), parts=(), box_half_extents_m=half,
+        box_pos_m=np.array([row[f"box_pos_{k}_m"] for k in "xyz"]),
+        box_quat_wxyz=np.array([row[f"box_q{k}"] for k in "wxyz"]),
+    )
+
+
+# --- features -------------------------------------------------------------------------------
+
+
+def hull_area(points: np.ndarray) -> float:
+    """Area (m^2) of the convex hull of XY points (K, 2); 0 for fewer than three or collinear points."""
+    pts = sorted(map(tuple, np.round(points, 12)))
+    if len(pts) < 3:
+        return 0.0
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    def chain(seq):
+        out: list = []
+        for q in seq:
+            while len(out) >= 2 and cross(out[-2], out[-1], q) <= 0:
+                out.pop()
+            out.append(q)
+        return out[:-1]
+
+    hull = np.array(chain(pts) + chain(pts[::-1]))  # Andrew's monotone chain, counter-clockwise
+    if len(hull) < 3:
+        return 0.0
+    x, y = hull[:, 0], hull[:, 1]
+    return float(0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
+def stacking_features(episodes: pa.Table, objects: pa.Table, bounds_tolerance_m: float) -> pa.Table:
+    """One feature row per episode with status ``ok``, for its placed box (``STACK_FEATURES_V1``).
+
+    Args:
+        bounds_tolerance_m: slack of the "centre over the top face" test (m).
+    """
+    ok = episodes.filter(pc.equal(episodes.column("status"), "ok")).select(["episode", "n_stack", "stack_height_m"])
+    joined = objects.join(ok, keys="episode", join_type="inner")
+    joined = joined.sort_by([("episode", "ascending"), ("object", "ascending")])
+    if joined.num_rows == 0:
+        return STACK_FEATURES_V1.arrow().empty_table()
+    col = lambda name: joined.column(name).to_numpy(zero_copy_only=False)  # noqa: E731 - local shorthand
+    episode = col("episode")
+    starts = np.flatnonzero(np.r_[True, episode[1:] != episode[:-1]])
+    counts = np.diff(np.r_[starts, len(episode)])
+    placed, top = starts + counts - 1, starts + counts - 2
+    is_stack = col("role") == "stack"
+
+    half = np.stack([col(f"box_half_{k}_m") for k in "xyz"], 1)
+    r_box = quaternion_matrices(np.stack([col(f"final_q{k}") for k in "wxyz"], 1)) @ quaternion_matrices(
+        np.stack([col(f"box_q{k}") for k in "wxyz"], 1))
+    final = np.stack([col(f"final_com_{k}_m") for k in "xyz"], 1)
+    initial = np.stack([col(f"initial_com_{k}_m") for k in "xyz"], 1)
+    final_half_height = np.einsum("nj,nj->n", np.abs(r_box[:, 2, :]), half)
+    stack_top = col("stack_height_m")
+    nominal_z = np.where(is_stack, initial[:, 2], stack_top + final_half_height)
+    displaced = is_stack & (np.linalg.norm(final - initial, axis=1) > DISPLACED_M)
+    ground = col("ground_contact").astype(np.int64)
+    touching = col("object_contacts").astype(float)
+
+    over_face = _over_top_face(final[placed], final[top], r_box[top], half[top], col("rest_axis")[top],
+                               bounds_tolerance_m)
+    n_displaced = np.add.reduceat(displaced.astype(np.int64), starts)
+    success = (col("support_contact")[placed] & ~col("ground_contact")[placed] & (col("object_contacts")[placed] == 1)
+               & over_face & (n_displaced == 0))
+    up_alignment = np.abs(r_box[placed, 2, :]).max(axis=1)
+    drop = np.where(is_stack, initial[:, 2] - final[:, 2], -np.inf)
+    heights = [final[s : s + c - 1, 2] for s, c in zip(starts, counts)]
+    return pa.table({
+        "episode": episode[placed],
+        "object": col("object")[placed],
+        "placement": [f"e{e}/o{o}" for e, o in zip(episode[placed], col("object")[placed])],
+        "success": success,
+        "hull_area_m2": [hull_area(final[s : s + c, :2]) for s, c in zip(starts, counts)],
+        "contacts_per_object": np.add.reduceat(touching, starts) / 2 / counts,
+        "height_change_sum_m": np.add.reduceat(final[:, 2] - nominal_z, starts),
+        "ground_contacts": np.add.reduceat(ground, starts),
+        "placed_above_top_m": final[placed, 2] - final_half_height[placed] - stack_top[placed],
+        "placed_distance_xy_m": np.linalg.norm(final[placed, :2] - initial[top, :2], axis=1),
+        "placed_ground_contact": ground[placed],
+        "placed_tilt_deg": np.degrees(np.arccos(np.clip(up_alignment, -1.0, 1.0))),
+        "stack_displaced": n_displaced,
+        "stack_intact": (n_displaced == 0).astype(np.int64),
+        "stack_max_drop_m": np.maximum.reduceat(drop, starts),
+        "stack_monotonic": np.array([int(np.all(np.diff(h) > 0)) for h in heights], dtype=np.int64),
+        "n_stack": col("n_stack")[placed],
+    })
+
+
+def _over_top_face(centre: np.ndarray, top_centre: np.ndarray, top_rotation: np.ndarray, top_half: np.ndarray,
+                   rest_axis: np.ndarray, tolerance_m: float) -> np.ndarray:
+    """Whether each placed box centre lies over its top member's top face (within ``tolerance_m``).
+
+    The top face is the one the member stood on upside down: its in-plane axes are box
+    axes ``rest_axis + 1`` and ``+ 2`` (mod 3); the test is in the member's final box frame.
+    """
+    local = np.abs(np.einsum("nji,nj->ni", top_rotation, centre - top_centre))
+    rows = np.arange(len(centre))
+    inside = np.ones(len(centre), dtype=bool)
+    for step in (1, 2):
+        axis = (rest_axis + step) % 3
+        inside &= local[rows, axis] <= top_half[rows, axis] + tolerance_m
+    return inside
+
+
+TASKS.add("stacking", Task(
+    name="stacking", params_model=StackingParams, episode_schema=STACK_EPISODES_V1, object_schema=STACK_OBJECTS_V1,
+    trajectory_profile=STACK_TRAJECTORY_V1, features_schema=STACK_FEATURES_V1,
+    simulate_episode=simulate_stacking_episode, extract_features=stacking_features, final_scene=final_scene,
+    mode_features=STACK_CLUSTER_FEATURES, feature_words=STACK_FEATURE_WORDS,
+    doc="1 to 4 YCB boxes stacked and settled, one more released just above the top (SPEC A3)",
+))
