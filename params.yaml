@@ -249,6 +249,7 @@ train:                       # outcome models (stages/models: outcome list shows
   threads: 0                 # torch CPU threads; 0 = one per core
   class_weighting: sqrt_balanced
   flip_augment: true         # mirror images left-right (gx changes sign)
+  precision: auto            # bf16 autocast where the CPU/GPU has native bf16 (about 1.7x faster), else fp32
 
 evaluate:
   presence_min_pixels: 20    # a predicted mode counts as present from this many pixels

@@ -38,6 +38,8 @@ def main() -> None:
     parser.add_argument("--images", type=int, default=1024, help="training images per epoch (default 1024)")
     parser.add_argument("--epochs", type=int, default=2, help="epochs (default 2)")
     parser.add_argument("--threads", type=int, default=2, help="torch CPU threads for training (default 2: the two-core target)")
+    parser.add_argument("--precision", choices=("auto", "fp32", "bf16"), default="auto",
+                        help="training forward pass, as train.precision (default auto)")
     parser.add_argument("--classes", type=int, default=5, help="classes (default 5: background, container, 3 modes)")
     args = parser.parse_args()
 
@@ -46,9 +48,10 @@ def main() -> None:
 
     from stages.evaluate import inference_ms
     from stages.models import MODELS, InputSpec, create_model
-    from stages.models.trainer import TrainConfig, fit
+    from stages.models.trainer import TrainConfig, fit, native_bf16
 
     torch.set_num_threads(args.threads)
+    precision = args.precision if args.precision != "auto" else ("bf16" if native_bf16("cpu") else "fp32")
     spec = InputSpec()
     results = {}
     for name in args.models or MODELS.names():
@@ -56,7 +59,7 @@ def main() -> None:
         model = create_model(name, num_classes=args.classes, input_spec=spec)
         train = _data(kind, args.images, args.classes, spec.height, seed=0)
         val = _data(kind, max(args.images // 16, 8), args.classes, spec.height, seed=1)
-        config = TrainConfig(epochs=args.epochs, patience=args.epochs + 1, device="cpu")
+        config = TrainConfig(epochs=args.epochs, patience=args.epochs + 1, device="cpu", precision=precision)
         result = fit(model, train, val, config, Console(stderr=True, quiet=True))
         results[name] = {
             "kind": kind,
@@ -67,7 +70,7 @@ def main() -> None:
         print(f"{name} ({kind}): {results[name]['train_images_per_s']} training images/s on {args.threads} threads, "
               f"{results[name]['inference_ms_one_core']} ms/image on one core")
     print(json.dumps({
-        "input": [len(spec.channels), spec.height, spec.width], "threads": args.threads, "images": args.images,
+        "input": [len(spec.channels), spec.height, spec.width], "threads": args.threads, "precision": precision, "images": args.images,
         "epochs": args.epochs, "models": results,
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}",
     }))

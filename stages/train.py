@@ -50,6 +50,8 @@ class TrainParams(Section):
     threads: int = Field(0, ge=0, le=256, description="torch CPU threads (0: one per core)")
     class_weighting: Literal["none", "sqrt_balanced"] = "sqrt_balanced"
     flip_augment: bool = True
+    precision: Literal["auto", "fp32", "bf16"] = Field(
+        "auto", description="training forward pass: auto = bf16 autocast where the device has native bf16, else fp32")
 
 
 SECTIONS.add(STAGE, TrainParams)
@@ -79,7 +81,7 @@ def run(ctx: StageContext) -> dict[str, Any]:
     from stages.models.checkpoint import save_checkpoint
     from stages.models.data import PreprocessedDataset
     from stages.models.split import validation_mask
-    from stages.models.trainer import TrainConfig, fit
+    from stages.models.trainer import TrainConfig, fit, native_bf16
 
     params: TrainParams = ctx.params.train
     name = chosen_model(params, ctx.task)
@@ -96,8 +98,9 @@ def run(ctx: StageContext) -> dict[str, Any]:
     spec = InputSpec(channels=data.channels, height=data.x.shape[-2], width=data.x.shape[-1])
     kwargs = params.model_kwargs.get(ctx.task, {})
     model = create_model(name, num_classes=len(data.classes), input_spec=spec, **kwargs)
+    precision = params.precision if params.precision != "auto" else ("bf16" if native_bf16(device) else "fp32")
     config = TrainConfig(params.epochs, params.batch_size, params.learning_rate, params.weight_decay, params.patience,
-                         params.seed, device, params.class_weighting, params.flip_augment)
+                         params.seed, device, params.class_weighting, params.flip_augment, precision)
     result = fit(model, (data.x[~val], data.y[~val]), (data.x[val], data.y[val]), config, ctx.console)
     out = ctx.paths.models_dir
     out.mkdir(parents=True, exist_ok=True)
@@ -106,6 +109,7 @@ def run(ctx: StageContext) -> dict[str, Any]:
         params=params.model_dump(mode="json"), params_hash=params_hash(params), task=ctx.task,
         data={str(folder.relative_to(ctx.root)): file_digest(folder)},
         history=result.history, best_epoch=result.best_epoch, train_images_per_s=round(result.images_per_s, 1),
+        precision=precision,
         images={"train": int((~val).sum()), "validation": int(val.sum())},
         # what outcome predict needs to turn a raw depth image into this model's input
         preprocess=ctx.params.preprocess.model_dump(mode="json"),
@@ -118,7 +122,7 @@ def run(ctx: StageContext) -> dict[str, Any]:
         writer.writerows(result.history)
     last = result.history[result.best_epoch - 1]
     return {
-        "model": f"{name} ({kind})", "classes": ", ".join(data.classes), "device": device,
+        "model": f"{name} ({kind})", "classes": ", ".join(data.classes), "device": f"{device}, {precision}",
         "images": f"{int((~val).sum())} train, {int(val.sum())} validation",
         "best epoch": f"{result.best_epoch} of {len(result.history)}",
         "validation loss": last["val_loss"], "validation accuracy": last["val_accuracy"],
