@@ -66,6 +66,8 @@ def run(ctx: StageContext) -> dict[str, Any]:
     provenance = Provenance(
         schema="", schema_version=0, stage=STAGE, params_hash=params_hash(sim.content_fields(), tparams)
     )
+    if task.preflight is not None:
+        task.preflight(tparams)
     shards = make_shards(tparams.episodes, sim.shard_episodes)
     work = functools.partial(
         simulate_shard, task_name=ctx.task, task_params_=tparams, sim=sim, provenance=provenance

@@ -230,3 +230,13 @@ def test_simulate_and_features_stages(tmp_path, outcome):
     assert model.ngeom == len(rows) + 1 and len(set(labels[:-1])) == len(rows) + 1
     placed = data.xipos[model.body(f"o{len(rows) - 1}").id]
     assert np.allclose(placed, [rows[-1][f"final_com_{k}_m"] for k in "xyz"], atol=1e-9)
+
+
+@pytest.mark.parametrize("task", ["stacking", "clutter_placement"])
+def test_a_missing_asset_folder_stops_simulate_before_any_shard(tmp_path, outcome, capsys, task):
+    write_params(tmp_path)
+    status = outcome("run", "simulate", "--task", task, "--root", tmp_path, "--workers", "0",
+                     "--set", f"tasks.{task}.assets_dir={tmp_path / 'nowhere'}")
+    assert status == 2
+    assert f"tasks.{task}.assets_dir" in capsys.readouterr().err
+    assert not (tmp_path / "datasets" / task / "episodes").exists()

@@ -71,6 +71,10 @@ class Task:
         mode_features: the feature columns failure modes are clustered on.
         feature_words: column -> (low word, high word) for readable mode keys, by priority.
         defaults: overrides of ``params_model``'s defaults for this variant.
+        preflight: ``(task params) -> None``, run by ``simulate`` before any shard starts:
+            checks what the params point at outside themselves (asset files) and raises
+            :class:`pipeline.errors.InputError` naming the key, so a bad asset folder is one
+            clear error rather than one failure per worker.
     """
 
     name: str
@@ -86,6 +90,7 @@ class Task:
     feature_words: dict[str, tuple[str, str]] = field(default_factory=dict)
     doc: str = ""
     defaults: dict[str, Any] = field(default_factory=dict)
+    preflight: Callable[[Section], Any] | None = None
 
     def default_params(self) -> Section:
         return self.params_model(**self.defaults)

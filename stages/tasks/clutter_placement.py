@@ -697,5 +697,5 @@ TASKS.add("clutter_placement", Task(
     object_schema=CLUTTER_OBJECTS_V1, trajectory_profile=CLUTTER_TRAJECTORY, features_schema=CLUTTER_FEATURES_V1,
     simulate_episode=simulate_clutter_episode, extract_features=clutter_features, final_scene=final_scene,
     mode_features=CLUTTER_CLUSTER_FEATURES, feature_words=CLUTTER_FEATURE_WORDS,
-    doc="a mustard bottle released into a bin holding 2 to 5 YCB objects (SPEC A2)",
+    doc="a mustard bottle released into a bin holding 2 to 5 YCB objects (SPEC A2)", preflight=scene_shapes,
 ))

@@ -50,6 +50,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 from pydantic import Field, field_validator
 
+from pipeline.errors import InputError
 from pipeline.params import FloatRange, IntRange, Section
 from schemas.stacking import (
     DISPLACED_M, STACK_CLUSTER_FEATURES, STACK_COLLAPSED, STACK_EPISODES_V1, STACK_FEATURE_WORDS,
@@ -163,7 +164,10 @@ def stacking_assets(p: StackingParams) -> dict[str, YcbAsset]:
             or a mass that is not positive (:func:`stages.tasks.ycb.load_asset`).
     """
     names = tuple(sorted(set(p.stack_box_types) | set(p.placed_box_types)))
-    return _assets(_folder(p.assets_dir, os.getcwd()), names)
+    try:
+        return _assets(_folder(p.assets_dir, os.getcwd()), names)
+    except InputError as error:
+        raise InputError(f"tasks.stacking.{error}" if str(error).startswith("assets_dir") else str(error)) from None
 
 
 def build_spec(assets: tuple[YcbAsset, ...], physics: PhysicsParams,
@@ -766,4 +770,5 @@ TASKS.add("stacking", Task(
     simulate_episode=simulate_stacking_episode, extract_features=stacking_features, final_scene=final_scene,
     mode_features=STACK_CLUSTER_FEATURES, feature_words=STACK_FEATURE_WORDS,
     doc="1 to 4 YCB boxes stacked and settled, one more released just above the top (SPEC A3)",
+    preflight=stacking_assets,
 ))
