@@ -66,7 +66,7 @@ from stages.tasks.base import TASKS, EpisodeResult, SceneBox, Task
 from stages.tasks.clutter_features import clutter_features
 from stages.tasks.container import CONTAINER_PARTS, CONTAINER_RGBA, Container, NominalContainer
 from stages.tasks.cuboid_placement import GROUND_RGBA, sample_container
-from stages.tasks.physics import PhysicsParams, free_joint_addresses, settle
+from stages.tasks.physics import PhysicsParams, free_joint_addresses, pose_at_rest, settle
 
 MANIPULAND_RGBA = (0.95, 0.8, 0.1, 1.0)  # the yellow condiment bottle
 CLUTTER_RGBA = (0.6, 0.6, 0.6, 1.0)
@@ -614,10 +614,7 @@ def final_scene(episode: dict, objects: list[dict], physics: PhysicsParams) -> t
         _add_object(spec, shape, f"o{i}", physics, MANIPULAND_RGBA if i == 0 else CLUTTER_RGBA)
     model = spec.compile()
     data = mujoco.MjData(model)
-    for i, row in enumerate(objects):
-        a = model.jnt_qposadr[model.body_jntadr[model.body(f"o{i}").id]]
-        data.qpos[a : a + 7] = [row[f"final_{k}"] for k in ("x_m", "y_m", "z_m", "qw", "qx", "qy", "qz")]
-    mujoco.mj_forward(model, data)
+    pose_at_rest(model, data, objects)
     return model, data
 
 

@@ -30,7 +30,7 @@ from schemas.features import CLUSTER_FEATURES, FEATURE_WORDS, FEATURES_V1
 from schemas.placement import EPISODES_V1, OBJECTS_V1, TRAJECTORY_V1
 from stages.tasks.base import TASKS, EpisodeResult, SceneBox, Task
 from stages.tasks.container import CONTAINER_PARTS, Container, NominalContainer
-from stages.tasks.physics import PhysicsParams, body_contacts, settle
+from stages.tasks.physics import PhysicsParams, body_contacts, pose_at_rest, settle
 from stages.tasks.placement_features import placement_features
 
 CUBOID_RGBA = (0.6, 0.6, 0.6, 1.0)
@@ -216,10 +216,7 @@ def final_scene(episode: dict, objects: list[dict], physics: PhysicsParams) -> t
     sizes = np.array([[o["size_x_m"], o["size_y_m"], o["size_z_m"]] for o in objects])
     model = mujoco.MjModel.from_xml_string(_model_xml(container, sizes, physics))
     data = mujoco.MjData(model)
-    for i, row in enumerate(objects):
-        a = model.jnt_qposadr[model.body_jntadr[model.body(f"o{i}").id]]
-        data.qpos[a : a + 7] = [row[k] for k in ("final_x_m", "final_y_m", "final_z_m", "final_qw", "final_qx", "final_qy", "final_qz")]
-    mujoco.mj_forward(model, data)
+    pose_at_rest(model, data, objects)
     return model, data
 
 

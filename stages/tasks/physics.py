@@ -139,3 +139,18 @@ def body_contacts(model: mujoco.MjModel, data: mujoco.MjData) -> list[tuple[int,
         if contact.dist <= 1e-3:
             pairs.append((int(contact.geom1), int(contact.geom2)))
     return pairs
+
+
+FINAL_POSE_COLUMNS = ("final_x_m", "final_y_m", "final_z_m", "final_qw", "final_qx", "final_qy", "final_qz")
+
+
+def pose_at_rest(model: mujoco.MjModel, data: mujoco.MjData, objects: list[dict]) -> None:
+    """Put body ``o<i>`` at object row ``i``'s final pose (world frame) and run ``mj_forward``.
+
+    The last step of every task's ``final_scene``: the rows' ``final_*`` columns hold the
+    free joint's position and wxyz quaternion at rest.
+    """
+    for i, row in enumerate(objects):
+        a = model.jnt_qposadr[model.body_jntadr[model.body(f"o{i}").id]]
+        data.qpos[a : a + 7] = [row[k] for k in FINAL_POSE_COLUMNS]
+    mujoco.mj_forward(model, data)

@@ -38,7 +38,7 @@ from pipeline.errors import ConfigError
 from pipeline.params import FloatRange, IntRange
 from schemas.piles import PILE_EPISODES_V1, PILE_OBJECTS_V1, PILE_TRAJECTORY_V1, SHAPES
 from stages.tasks.base import TASKS, EpisodeResult, SceneBox, Task
-from stages.tasks.physics import PhysicsParams, settle
+from stages.tasks.physics import FINAL_POSE_COLUMNS, PhysicsParams, pose_at_rest, settle
 from stages.tasks.pile_contacts import object_contact_summary
 from stages.tasks.pile_shapes import PileObject, ShapeParams, object_from_row, sample_object
 
@@ -178,7 +178,7 @@ def simulate_pile_episode(p: PilesParams, physics: PhysicsParams, episode: int, 
             "episode": episode, "object": i, **o.row(), "mass_kg": float(model.body_mass[b]),
             "density_kg_m3": float(model.body_mass[b]) / o.volume,
             **dict(zip(("drop_x_m", "drop_y_m", "drop_z_m", "drop_qw", "drop_qx", "drop_qy", "drop_qz"), map(float, release[i]))),
-            **dict(zip(("final_x_m", "final_y_m", "final_z_m", "final_qw", "final_qx", "final_qy", "final_qz"), map(float, final))),
+            **dict(zip(FINAL_POSE_COLUMNS, map(float, final))),
             "com_x_m": float(com[0]), "com_y_m": float(com[1]), "com_z_m": float(com[2]),
             "final_speed_m_s": float(np.linalg.norm(qvel[v : v + 3])) if ok else math.nan,
             "final_angular_speed_rad_s": float(np.linalg.norm(qvel[v + 3 : v + 6])) if ok else math.nan,
@@ -199,10 +199,7 @@ def final_scene(episode: dict, objects: list[dict], physics: PhysicsParams) -> t
     """The pile at rest, rebuilt from its table rows (``piles.episodes`` / ``piles.objects``)."""
     shapes = [object_from_row(row) for row in objects]
     model, data = build_model(shapes, float(episode["ground_mu"]), physics, float(episode["rolling_friction_m"]))
-    for i, row in enumerate(objects):
-        a = model.jnt_qposadr[model.body_jntadr[model.body(f"o{i}").id]]
-        data.qpos[a : a + 7] = [row[k] for k in ("final_x_m", "final_y_m", "final_z_m", "final_qw", "final_qx", "final_qy", "final_qz")]
-    mujoco.mj_forward(model, data)
+    pose_at_rest(model, data, objects)
     return model, data
 
 

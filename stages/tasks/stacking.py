@@ -55,8 +55,9 @@ from schemas.stacking import (
     STACK_FEATURES_V1, STACK_OBJECTS_V1, STACK_OVERLAP, STACK_TRAJECTORY_V1,
 )
 from stages.tasks.base import TASKS, EpisodeResult, SceneBox, Task
-from stages.tasks.physics import PhysicsParams, body_contacts, free_joint_addresses, settle
+from stages.tasks.physics import PhysicsParams, body_contacts, free_joint_addresses, pose_at_rest, settle
 from stages.tasks.stacking_features import stacking_features
+from stages.tasks.stacking_geometry import FACES, body_pose, box_rotation, face_half, half_height, rest_axis_of, rot_z, quat_matrix
 from stages.tasks.ycb import ASSETS_DIR_DOC, DEFAULT_ASSETS_DIR, YcbAsset, add_box_body, load_asset, resolve_assets_dir
 
 # The YCB objects with six flat faces (SOURCES.md section 3), in the thesis's spirit of
@@ -64,7 +65,6 @@ from stages.tasks.ycb import ASSETS_DIR_DOC, DEFAULT_ASSETS_DIR, YcbAsset, add_b
 BOX_TYPES = (
     "003_cracker_box", "004_sugar_box", "008_pudding_box", "009_gelatin_box", "036_wood_block", "061_foam_brick",
 )
-FACES = ("flat", "side", "upright")  # which face is down: the largest, the middle, the smallest
 STACK_RGBA = (0.6, 0.6, 0.6, 1.0)
 PLACED_RGBA = (0.25, 0.5, 0.85, 1.0)
 GROUND_RGBA = (0.55, 0.4, 0.25, 1.0)
@@ -251,69 +251,6 @@ def _compiled(folder: str, names: tuple[str, ...], timestep_s: float, integrator
     object_of_geom = np.array([body_ids.index(b) if b in body_ids else -1 for b in model.geom_bodyid], dtype=int)
     geoms = [model.geom(f"o{i}/box").id for i in range(len(names))]
     return _Sim(model, _data_for(model), body_ids, qpos_adr, qvel_adr, object_of_geom, geoms)
-
-
-# --- geometry ----------------------------------------------------------------------------
-
-
-def rot_z(yaw: float) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def face_matrix(rest_axis: int) -> np.ndarray:
-    """Rotation taking box axis ``rest_axis`` to world z, ``rest_axis + 1`` to x, ``+ 2`` to y (cyclic: det +1)."""
-    m = np.zeros((3, 3))
-    for world, box in enumerate(((rest_axis + 1) % 3, (rest_axis + 2) % 3, rest_axis)):
-        m[world, box] = 1.0
-    return m
-
-
-def rest_axis_of(asset: YcbAsset, face: str, min_stance_ratio: float = 0.0) -> int:
-    """Box axis pointing up when the box stands on ``face`` (flat: the shortest axis up).
-
-    A face whose shorter side is below ``min_stance_ratio`` times the height it gives is
-    replaced by the flat one.
-    """
-    order = np.argsort(asset.box_half_extents_m, kind="stable")
-    axis = int(order[FACES.index(face)])
-    half = asset.box_half_extents_m
-    footprint = min(half[(axis + 1) % 3], half[(axis + 2) % 3])
-    return axis if footprint >= min_stance_ratio * half[axis] else int(order[0])
-
-
-def box_rotation(yaw: float, rest_axis: int, roll: float = 0.0, pitch: float = 0.0) -> np.ndarray:
-    """Box-to-world rotation: stand on the face, yaw about z, then tilt about world x, then world y."""
-    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
-    about_x = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
-    about_y = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
-    tilt = about_y @ about_x
-    return tilt @ rot_z(yaw) @ face_matrix(rest_axis)
-
-
-def face_half(asset: YcbAsset, rest_axis: int) -> np.ndarray:
-    """Half extents (m) of the top (and bottom) face along the box's yaw direction and 90 degrees left of it."""
-    h = asset.box_half_extents_m
-    return np.array([h[(rest_axis + 1) % 3], h[(rest_axis + 2) % 3]])
-
-
-def half_height(rotation: np.ndarray, half_extents: np.ndarray) -> float:
-    """Half of a box's vertical extent (m) for a box-to-world ``rotation``."""
-    return float(np.abs(rotation[2]) @ half_extents)
-
-
-def _quat_matrix(q_wxyz: np.ndarray) -> np.ndarray:
-    m = np.empty(9)
-    mujoco.mju_quat2Mat(m, np.asarray(q_wxyz, dtype=float))
-    return m.reshape(3, 3)
-
-
-def body_pose(asset: YcbAsset, centre: np.ndarray, rotation: np.ndarray) -> np.ndarray:
-    """Body (mesh frame) pose ``[x, y, z, qw, qx, qy, qz]`` that puts the box at ``centre``, box-to-world ``rotation``."""
-    r_body = rotation @ _quat_matrix(asset.box_quat_wxyz).T
-    quat = np.empty(4)
-    mujoco.mju_mat2Quat(quat, r_body.ravel())
-    return np.concatenate([centre - r_body @ asset.box_pos_m, quat])
 
 
 # --- scenes ------------------------------------------------------------------------------
@@ -599,8 +536,8 @@ def _episode_row(scene: StackScene, p: StackingParams, run: _Run, episode: int, 
     placed = scene.assets[-1]
     placed_height = math.nan
     if run.release is not None:
-        r_body = _quat_matrix(run.release[3:])
-        placed_height = 2 * half_height(r_body @ _quat_matrix(placed.box_quat_wxyz), placed.box_half_extents_m)
+        r_body = quat_matrix(run.release[3:])
+        placed_height = 2 * half_height(r_body @ quat_matrix(placed.box_quat_wxyz), placed.box_half_extents_m)
     return {
         "episode": episode, "status": run.status, "settle_time_s": float(time_s), "sim_steps": run.steps,
         "n_objects": len(scene.assets),
@@ -642,10 +579,7 @@ def final_scene(episode: dict, objects: list[dict], physics: PhysicsParams) -> t
     assets = tuple(_asset_from_row(row) for row in objects)
     model = build_spec(assets, physics).compile()
     data = mujoco.MjData(model)
-    for i, row in enumerate(objects):
-        a = model.jnt_qposadr[model.body_jntadr[model.body(f"o{i}").id]]
-        data.qpos[a : a + 7] = [row[f"final_{k}"] for k in ("x_m", "y_m", "z_m", "qw", "qx", "qy", "qz")]
-    mujoco.mj_forward(model, data)
+    pose_at_rest(model, data, objects)
     return model, data
 
 
