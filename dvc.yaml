@@ -173,7 +173,22 @@ stages:
         - stages/train.py
         - stages/models
       params:
-        - train
+        - train.models
+        - train.model_kwargs
+        - train.channels
+        - train.epochs
+        - train.batch_size
+        - train.learning_rate
+        - train.weight_decay
+        - train.patience
+        - train.validation_share
+        - train.split_seed
+        - train.seed
+        - train.device
+        - train.threads
+        - train.class_weighting
+        - train.flip_augment
+        - train.precision
         - preprocess
         - render.plane_removal
         - render.intrinsics
@@ -205,6 +220,66 @@ stages:
             cache: false
       plots:
         - models/${item}/confusion.csv:
+            template: confusion
+            x: predicted
+            y: actual
+            cache: false
+
+  # Model variants (params.yaml train.variants): other models of a task, on the same images.
+  train_variant:
+    foreach: ${train.variants}
+    do:
+      cmd: outcome run train --task ${item.task} --variant ${key}
+      deps:
+        - datasets/${item.task}/preprocessed
+        - stages/train.py
+        - stages/models
+      params:
+        - train.variants.${key}
+        - train.epochs
+        - train.batch_size
+        - train.learning_rate
+        - train.weight_decay
+        - train.patience
+        - train.validation_share
+        - train.split_seed
+        - train.seed
+        - train.device
+        - train.threads
+        - train.class_weighting
+        - train.flip_augment
+        - train.precision
+        - preprocess
+        - render.plane_removal
+        - render.intrinsics
+      outs:
+        - models/${item.task}/variants/${key}/model.pt
+      plots:
+        - models/${item.task}/variants/${key}/history.csv:
+            x: epoch
+            y: val_loss
+
+  evaluate_variant:
+    foreach: ${train.variants}
+    do:
+      cmd: outcome run evaluate --task ${item.task} --variant ${key}
+      deps:
+        - models/${item.task}/variants/${key}/model.pt
+        - datasets/${item.task}/preprocessed
+        - datasets/${item.task}/preprocessed_robust
+        - stages/evaluate.py
+        - stages/models
+      params:
+        - evaluate.presence_min_pixels
+        - evaluate.timing_runs
+      outs:
+        - models/${item.task}/variants/${key}/MODEL_CARD.md:
+            cache: false
+      metrics:
+        - models/${item.task}/variants/${key}/metrics.json:
+            cache: false
+      plots:
+        - models/${item.task}/variants/${key}/confusion.csv:
             template: confusion
             x: predicted
             y: actual

@@ -39,6 +39,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                      help="override a params.yaml value by its dotted key, e.g. tasks.cuboid_placement.episodes=100 "
                           "(repeatable; VALUE is YAML)")
+    run.add_argument("--variant", default=None, metavar="NAME",
+                     help="train or evaluate the model variant NAME of train.variants instead of the task's own model")
     run.add_argument("--workers", type=int, default=None,
                      help="dask worker processes of the local cluster (default: one per core; 0: run in this process)")
     run.add_argument("--scheduler", default=None, metavar="ADDRESS",
@@ -92,6 +94,8 @@ def _run_stage(args: argparse.Namespace, console: Console) -> None:
     root = (args.root or find_root()).resolve()
     if stage.needs_task and not args.task:
         raise FactoryError(f"stage {stage.name!r} needs --task TASK (see 'outcome list')")
+    if args.variant and not stage.takes_variant:
+        raise FactoryError(f"stage {stage.name!r} takes no --variant (train and evaluate do)")
     params = load_project_params(args.params or root / "params.yaml", args.overrides)
     if args.task:
         from stages.config import task_params
@@ -99,10 +103,11 @@ def _run_stage(args: argparse.Namespace, console: Console) -> None:
         task_params(params, args.task)  # unknown task: fails here, before any work
     runner = RunnerOptions(workers=args.workers, scheduler=args.scheduler)
     runner.resolved_workers()  # a bad --workers fails here, before any work
-    ctx = StageContext(stage.name, params, root, args.task, runner, console)
+    ctx = StageContext(stage.name, params, root, args.task, runner, console, args.variant)
     started = time.perf_counter()
     summary = stage.run(ctx)
-    table = Table(title=f"{stage.name}" + (f" {args.task}" if args.task else ""), show_header=False)
+    title = stage.name + (f" {args.task}" if args.task else "") + (f" (variant {args.variant})" if args.variant else "")
+    table = Table(title=title, show_header=False)
     for key, value in summary.items():
         table.add_row(str(key), str(value))
     table.add_row("wall time", f"{time.perf_counter() - started:.1f} s")

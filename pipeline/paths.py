@@ -60,5 +60,9 @@ class TaskPaths:
     def models_dir(self) -> Path:
         return self.root / "models" / self.task
 
+    def variant_dir(self, variant: str) -> Path:
+        """Where the model variant ``variant`` of this task lives (``train.variants``)."""
+        return self.models_dir / "variants" / variant
+
     def shard(self, index: int) -> Path:
         return self.episodes_dir / f"shard-{index:05d}.mcap"

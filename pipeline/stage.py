@@ -31,6 +31,7 @@ class StageContext:
     task: str | None = None
     runner: RunnerOptions = field(default_factory=RunnerOptions)
     console: Console = field(default_factory=lambda: Console(stderr=True))
+    variant: str | None = None  # a model variant (``train.variants``), for the stages that train and score one
 
     @property
     def paths(self) -> TaskPaths:
@@ -41,12 +42,14 @@ class StageContext:
 
 @dataclass(frozen=True)
 class Stage:
-    """A registered stage: its name, one-line help, function and whether it needs ``--task``."""
+    """A registered stage: its name, one-line help, function, whether it needs ``--task``
+    and whether it takes ``--variant``."""
 
     name: str
     help: str
     run: Callable[[StageContext], dict[str, Any]]
     needs_task: bool = True
+    takes_variant: bool = False
 
 
 STAGES: Registry[Stage] = Registry("stage")

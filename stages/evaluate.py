@@ -4,7 +4,8 @@ Scores the validation split the model was trained beside (the same split rule an
 and, when present, the second synthetic test set ``datasets/<task>/preprocessed_robust/``
 rendered with other seeds for the camera pose and the sensor noise, a first check of
 robustness to viewpoint and noise. Writes ``models/<task>/metrics.json`` (DVC metrics),
-``models/<task>/confusion.csv`` (DVC confusion plot) and ``models/<task>/MODEL_CARD.md``.
+``models/<task>/confusion.csv`` (DVC confusion plot) and ``models/<task>/MODEL_CARD.md``;
+with ``--variant NAME``, the same files of ``models/<task>/variants/<NAME>/``.
 
 Classifiers: top-1 and balanced accuracy, per-mode precision, recall, F1. Segmenters:
 presence/absence accuracy (SPEC A7), mean IoU, pixel accuracy and per-class pixel scores.
@@ -79,8 +80,9 @@ def score(model, meta: dict, data, params: EvaluateParams) -> dict:
 def _card(task: str, meta: dict, metrics: dict) -> str:
     val, robust = metrics["validation"], metrics.get("robust")
     headline = ("top-1 accuracy", "top1_accuracy") if meta["kind"] == "classifier" else ("presence/absence accuracy", "presence_accuracy")
+    variant = f" (variant {meta['variant']})" if meta.get("variant") else ""
     lines = [
-        f"# Model card: {meta['model_name']} for {task}", "",
+        f"# Model card: {meta['model_name']} for {task}{variant}", "",
         f"- kind: {meta['kind']}; classes: {', '.join(meta['classes'])}",
         f"- input: {', '.join(meta['input_spec']['channels'])} at {meta['input_spec']['height']}x{meta['input_spec']['width']} px,"
         f" {meta['input_spec']['normalisation']}",
@@ -104,19 +106,23 @@ def run(ctx: StageContext) -> dict[str, Any]:
     from stages.models.checkpoint import load_checkpoint
     from stages.models.data import PreprocessedDataset
     from stages.models.split import validation_mask
-    from stages.train import PREPROCESSED
+    from stages.train import PREPROCESSED, model_run
 
-    out = ctx.paths.models_dir
+    out = model_run(ctx).out_dir
     model, meta = load_checkpoint(out / "model.pt")
     target = "image" if meta["kind"] == "classifier" else "pixels"
-    data = PreprocessedDataset(ctx.paths.dataset / PREPROCESSED, target=target)
+    channels = tuple(meta["input_spec"]["channels"])
+    data = PreprocessedDataset(ctx.paths.dataset / PREPROCESSED, target=target, channels=channels)
     val = validation_mask(data.episodes, meta["params"]["validation_share"], meta["params"]["split_seed"])
     data.x, data.y = data.x[torch.from_numpy(val)], data.y[torch.from_numpy(val)]
     metrics: dict[str, Any] = {"task": ctx.task, "model": meta["model_name"], "kind": meta["kind"],
+                               **({"variant": ctx.variant} if ctx.variant else {}),
+                               "input_channels": list(channels),
                                "validation": score(model, meta, data, ctx.params.evaluate)}
     robust_dir = ctx.paths.dataset / ROBUST
     if robust_dir.exists():
-        metrics["robust"] = score(model, meta, PreprocessedDataset(robust_dir, target=target), ctx.params.evaluate)
+        robust = PreprocessedDataset(robust_dir, target=target, channels=channels)
+        metrics["robust"] = score(model, meta, robust, ctx.params.evaluate)
     metrics["inference_ms_per_image_1_core"] = inference_ms(model, data.x[0], ctx.params.evaluate.timing_runs)
     metrics["train_images_per_s"] = meta["train_images_per_s"]
     with atomic_path(out / "metrics.json") as tmp:
@@ -141,4 +147,5 @@ def run(ctx: StageContext) -> dict[str, Any]:
     return summary
 
 
-STAGES.add(STAGE, Stage(STAGE, "score a trained model: DVC metrics, confusion plot, model card", run))
+STAGES.add(STAGE, Stage(STAGE, "score a trained model or variant: DVC metrics, confusion plot, model card", run,
+                        takes_variant=True))

@@ -89,8 +89,7 @@ def model_input(depth_m: np.ndarray, intrinsics: Intrinsics, meta: dict[str, Any
     window = cut(to_millimetres_u16(depth), crop)
     image = intensity_from_mm(window, camera_to_world, intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy,
                               (crop.u, crop.v), bitmap)
-    third = meta["input_spec"]["channels"][2]
-    return network_channels(resize(image, bitmap), bitmap.bit_depth, third)
+    return network_channels(resize(image, bitmap), bitmap.bit_depth, tuple(meta["input_spec"]["channels"]))
 
 
 def predict(model_path: Path, image_path: Path, scale: float, intrinsics_text: str | None, crop: str | None,

@@ -28,13 +28,13 @@ import hashlib
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import cv2
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from pipeline.artefacts import check_schema, read_parquet, read_provenance, staged_dir, write_parquet
 from pipeline.errors import SchemaError
@@ -49,7 +49,7 @@ from schemas.depth import (
 )
 from stages.config import SECTIONS
 from stages.depth.bitmap import BitmapParams, crop_around, cut, intensity_from_mm, resize
-from stages.depth.sobel import CHANNEL_NAMES, network_channels
+from stages.depth.sobel import CHANNELS, SOBEL_INPUT, Channel, network_channels
 from stages.depth_mcap import parquet_bytes, worker_setup
 from stages.tasks import TASKS
 
@@ -58,11 +58,23 @@ FALLBACK_CLASSES = ("success", "failure")
 
 
 class PreprocessParams(Section):
-    """``preprocess``: the bitmap and crop, and the third input channel."""
+    """``preprocess``: the bitmap and crop, and the input channels written."""
 
     bitmap: BitmapParams = BitmapParams()
-    third_channel: Literal["magnitude", "depth"] = Field(
-        "magnitude", description="Sobel magnitude (default) or the raw bitmap (SPEC A6 variant)")
+    channels: tuple[Channel, ...] = Field(SOBEL_INPUT, description="input channels of every task (stages/depth/sobel.py)")
+    task_channels: dict[str, tuple[Channel, ...]] = Field(
+        {}, description="task -> its channels instead (a raw-depth model variant needs 'depth')")
+
+    @model_validator(mode="after")
+    def _distinct(self) -> "PreprocessParams":
+        for key, names in [("channels", self.channels), *((f"task_channels.{t}", c) for t, c in self.task_channels.items())]:
+            if not names or len(set(names)) != len(names):
+                raise ValueError(f"{key}: expected distinct channel names from {list(CHANNELS)}, got {list(names)}")
+        return self
+
+    def channels_of(self, task: str) -> tuple[str, ...]:
+        """The channels ``task``'s preprocessed inputs hold, in order."""
+        return tuple(self.task_channels.get(task, self.channels))
 
 
 SECTIONS.add(STAGE, PreprocessParams)
@@ -110,7 +122,7 @@ def placement_modes(paths, task) -> tuple[dict[tuple[int, int], str], list[str],
 
 
 def preprocess_frame(frame: dict, depth_mm: np.ndarray, mask: np.ndarray, lut: np.ndarray,
-                     params: PreprocessParams) -> dict:
+                     params: PreprocessParams, channels: tuple[str, ...] = SOBEL_INPUT) -> dict:
     """Inputs and targets of one ``ok`` frame.
 
     Args:
@@ -118,7 +130,8 @@ def preprocess_frame(frame: dict, depth_mm: np.ndarray, mask: np.ndarray, lut: n
         depth_mm: Its (height, width) uint16 depth in millimetres, 0 = none.
         mask: Its (height, width) uint8 instance mask.
         lut: (256,) uint8 instance id -> class index of this episode.
-        params: The bitmap and channel parameters.
+        params: The bitmap parameters.
+        channels: The input channels to compute (:data:`stages.depth.sobel.CHANNELS`).
 
     Returns:
         The columns of :data:`PREPROCESSED_V1` except the image-level target.
@@ -133,11 +146,11 @@ def preprocess_frame(frame: dict, depth_mm: np.ndarray, mask: np.ndarray, lut: n
     camera_to_world[:3, 3] = -world_to_camera[:3, :3].T @ world_to_camera[:3, 3]
     image = intensity_from_mm(window, camera_to_world, frame["fx"], frame["fy"], frame["cx"], frame["cy"],
                               (crop.u, crop.v), bitmap)
-    inputs = network_channels(resize(image, bitmap), bitmap.bit_depth, params.third_channel)
+    inputs = network_channels(resize(image, bitmap), bitmap.bit_depth, channels)
     mode_map = resize(cv2.LUT(cut(mask, crop), lut), bitmap, labels=True)
     return {
         "episode": frame["episode"], "input": inputs.astype("<f4", copy=False).tobytes(), "input_shape": list(inputs.shape), "input_dtype": "<f4",
-        "channels": ",".join(CHANNEL_NAMES[params.third_channel]),
+        "channels": ",".join(channels),
         "mode_map": mode_map.tobytes(), "mode_map_shape": list(mode_map.shape),
         "n_objects": frame["n_objects"], "crop_u_px": crop.u, "crop_v_px": crop.v,
         "crop_width_px": crop.width, "crop_height_px": crop.height,
@@ -170,8 +183,8 @@ def _images(column: pa.ChunkedArray, dtype: str, shape: tuple[int, int]) -> list
     return images
 
 
-def preprocess_shard(shard: DepthShard, params: PreprocessParams, class_names: tuple[str, ...],
-                     provenance: Provenance) -> tuple[bytes, dict[str, Any]]:
+def preprocess_shard(shard: DepthShard, params: PreprocessParams, channels: tuple[str, ...],
+                     class_names: tuple[str, ...], provenance: Provenance) -> tuple[bytes, dict[str, Any]]:
     """Preprocess one frames file on a worker: its Parquet bytes and its counts."""
     worker_setup()  # one OpenCV thread; malloc fit for image-sized arrays
     table = pq.read_table(pa.BufferReader(shard.data))
@@ -188,7 +201,7 @@ def preprocess_shard(shard: DepthShard, params: PreprocessParams, class_names: t
         if frame["flag"] != FLAG_OK:
             continue
         object_classes = classes.get(frame["episode"], ())
-        record = preprocess_frame(frame, depth_mm, mask, _lut(object_classes), params)
+        record = preprocess_frame(frame, depth_mm, mask, _lut(object_classes), params, channels)
         # The image has a class when exactly one of its objects is judged: the cuboid in
         # cuboid_placement_single, the released object among unjudged clutter or a stack.
         judged = [c for c in object_classes if c != CLASS_IGNORE]
@@ -235,7 +248,9 @@ def preprocess_from(ctx: StageContext, depth_dir: Path, out_dir: Path) -> dict[s
     inputs.update({depth_dir / s.name: hashlib.sha256(s.data).hexdigest() for s in shards})
     provenance = Provenance(schema="", schema_version=0, stage=STAGE, params_hash=params_hash(params),
                             inputs={str(p.relative_to(ctx.root)): d for p, d in inputs.items()})
-    work = functools.partial(preprocess_shard, params=params, class_names=class_names, provenance=provenance)
+    channels = params.channels_of(ctx.task)
+    work = functools.partial(preprocess_shard, params=params, channels=channels, class_names=class_names,
+                             provenance=provenance)
     flags: Counter = Counter()
     images = labelled = 0
     valid: list[float] = []
@@ -260,8 +275,8 @@ def preprocess_from(ctx: StageContext, depth_dir: Path, out_dir: Path) -> dict[s
         "classes": len(class_names),
         "targets from": source,
         "valid-pixel share in the crops": round(float(np.mean(valid)), 4) if valid else 0.0,
-        "input": f"{len(CHANNEL_NAMES[params.third_channel])} x {params.bitmap.output_px[0]} x "
-                 f"{params.bitmap.output_px[1]} float32 ({','.join(CHANNEL_NAMES[params.third_channel])})",
+        "input": f"{len(channels)} x {params.bitmap.output_px[0]} x {params.bitmap.output_px[1]} float32 "
+                 f"({','.join(channels)})",
         "written to": str(out_dir),
     }
 

@@ -7,14 +7,22 @@ The model is ``train.models.<task>`` from the registry (``outcome list``); a cla
 learns the judged object's mode, a segmenter the per-pixel class map. The split is 95 % /
 5 % by episode, stable as the dataset grows (:mod:`stages.models.split`).
 
-Recipe: ``outcome run train --task cuboid_placement_single --set train.epochs=5``.
+A *model variant* (``train.variants``) is another model of a task, trained on the same
+images and split and scored the same way, with its own architecture, input channels or
+builder arguments: ``--variant NAME`` writes it to ``models/<task>/variants/<NAME>/``.
+
+Recipes: ``outcome run train --task cuboid_placement_single --set train.epochs=5``;
+``outcome run train --task stacking --variant stacking_raw_depth``.
 """
 
 from __future__ import annotations
 
 import csv
 import os
+from dataclasses import dataclass
 from typing import Any, Literal
+
+from pathlib import Path
 
 from pydantic import Field
 
@@ -24,9 +32,19 @@ from pipeline.params import Section, params_hash
 from pipeline.provenance import file_digest
 from pipeline.stage import STAGES, Stage, StageContext
 from stages.config import SECTIONS
+from stages.depth.sobel import SOBEL_INPUT, Channel
 
 STAGE = "train"
 PREPROCESSED = "preprocessed"
+
+
+class ModelVariant(Section):
+    """One entry of ``train.variants``: another model of a task."""
+
+    task: str = Field(description="the task whose preprocessed images it learns")
+    model: str = Field(description="registered model name (outcome list)")
+    channels: tuple[Channel, ...] = Field(SOBEL_INPUT, description="input channels, a subset of the task's preprocessed ones")
+    model_kwargs: dict[str, Any] = Field({}, description="keyword arguments of the model builder")
 
 
 class TrainParams(Section):
@@ -38,6 +56,8 @@ class TrainParams(Section):
         description="task -> registered model name",
     )
     model_kwargs: dict[str, dict[str, Any]] = Field({}, description="task -> keyword arguments of the model builder")
+    channels: tuple[Channel, ...] = Field(SOBEL_INPUT, description="input channels of every task's own model")
+    variants: dict[str, ModelVariant] = Field({}, description="name -> another model of a task (models/<task>/variants/<name>/)")
     epochs: int = Field(12, ge=1, le=1000)
     batch_size: int = Field(64, ge=1, le=4096)
     learning_rate: float = Field(2e-3, gt=0.0, le=1.0)
@@ -74,6 +94,36 @@ def chosen_model(params: TrainParams, task: str) -> str:
     return MODELS.get(params.models[task]) and params.models[task]
 
 
+@dataclass(frozen=True)
+class ModelRun:
+    """What one train/evaluate run is about: the model, its inputs and where it lives."""
+
+    model: str
+    channels: tuple[str, ...]
+    model_kwargs: dict[str, Any]
+    out_dir: Path
+    variant: str | None = None
+
+
+def model_run(ctx: StageContext) -> ModelRun:
+    """The task's own model, or the variant ``ctx.variant``; a variant of another task is an error."""
+    from stages.models import MODELS
+
+    params: TrainParams = ctx.params.train
+    if ctx.variant is None:
+        return ModelRun(chosen_model(params, ctx.task), tuple(params.channels), params.model_kwargs.get(ctx.task, {}),
+                        ctx.paths.models_dir)
+    variant = params.variants.get(ctx.variant)
+    if variant is None:
+        known = ", ".join(sorted(params.variants)) or "none"
+        raise ConfigError(f"--variant {ctx.variant!r}: not in train.variants (defined: {known})")
+    if variant.task != ctx.task:
+        raise ConfigError(f"--variant {ctx.variant!r} is a model of task {variant.task!r}, not {ctx.task!r}")
+    MODELS.get(variant.model)  # an unknown model name fails here, naming the registered ones
+    return ModelRun(variant.model, tuple(variant.channels), variant.model_kwargs,
+                    ctx.paths.variant_dir(ctx.variant), ctx.variant)
+
+
 def run(ctx: StageContext) -> dict[str, Any]:
     import torch
 
@@ -84,29 +134,30 @@ def run(ctx: StageContext) -> dict[str, Any]:
     from stages.models.trainer import TrainConfig, fit, native_bf16
 
     params: TrainParams = ctx.params.train
-    name = chosen_model(params, ctx.task)
+    spec_of_run = model_run(ctx)
+    name = spec_of_run.model
     kind = MODELS.get(name).kind
     device = resolve_device(params.device)
     torch.set_num_threads(params.threads or os.cpu_count() or 1)
     folder = ctx.paths.dataset / PREPROCESSED
-    data = PreprocessedDataset(folder, target="image" if kind == "classifier" else "pixels")
+    data = PreprocessedDataset(folder, target="image" if kind == "classifier" else "pixels", channels=spec_of_run.channels)
     if len(data) < 2:
         raise StageError(f"{folder}: {len(data)} usable images; a {kind} needs at least two")
     val = torch.from_numpy(validation_mask(data.episodes, params.validation_share, params.split_seed))
     if val.all() or not val.any():
         raise StageError(f"{folder}: the {params.validation_share:.0%} split leaves one side empty ({len(data)} images)")
     spec = InputSpec(channels=data.channels, height=data.x.shape[-2], width=data.x.shape[-1])
-    kwargs = params.model_kwargs.get(ctx.task, {})
+    kwargs = spec_of_run.model_kwargs
     model = create_model(name, num_classes=len(data.classes), input_spec=spec, **kwargs)
     precision = params.precision if params.precision != "auto" else ("bf16" if native_bf16(device) else "fp32")
     config = TrainConfig(params.epochs, params.batch_size, params.learning_rate, params.weight_decay, params.patience,
                          params.seed, device, params.class_weighting, params.flip_augment, precision)
     result = fit(model, (data.x[~val], data.y[~val]), (data.x[val], data.y[val]), config, ctx.console)
-    out = ctx.paths.models_dir
+    out = spec_of_run.out_dir
     out.mkdir(parents=True, exist_ok=True)
     save_checkpoint(
         out / "model.pt", model.cpu(), data.classes, kwargs,
-        params=params.model_dump(mode="json"), params_hash=params_hash(params), task=ctx.task,
+        params=params.model_dump(mode="json"), params_hash=params_hash(params), task=ctx.task, variant=spec_of_run.variant,
         data={str(folder.relative_to(ctx.root)): file_digest(folder)},
         history=result.history, best_epoch=result.best_epoch, train_images_per_s=round(result.images_per_s, 1),
         precision=precision,
@@ -130,4 +181,5 @@ def run(ctx: StageContext) -> dict[str, Any]:
     }
 
 
-STAGES.add(STAGE, Stage(STAGE, "train the task's outcome model (registry: outcome list)", run))
+STAGES.add(STAGE, Stage(STAGE, "train the task's outcome model or a model variant (registry: outcome list)", run,
+                        takes_variant=True))

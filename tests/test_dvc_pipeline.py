@@ -66,21 +66,35 @@ def test_dvc_repro_builds_the_pipeline_from_params(tmp_path):
     assert "features@cuboid_placement" in status.stdout and "simulate@cuboid_placement" not in status.stdout
 
 
+def _lookup(tree: dict, dotted: str):
+    for part in dotted.split("."):
+        tree = tree[part]
+    return tree
+
+
 def _stage_instances() -> list[tuple[str, str | None, dict]]:
-    """(stage name, foreach item or None, stage body with ${item} filled in) of dvc.yaml."""
+    """(stage name, task or None, stage body with ${item}, ${key} and ${item.task} filled in) of
+    dvc.yaml; a foreach over a dict (the model variants) is resolved from params.yaml, as dvc does."""
     pipeline = yaml.safe_load((REPO / "dvc.yaml").read_text())
     variables = {k: v for entry in pipeline.get("vars", []) for k, v in entry.items()}
+    params = yaml.safe_load((REPO / "params.yaml").read_text())
     instances = []
     for name, stage in pipeline["stages"].items():
         if "foreach" not in stage:
             instances.append((name, None, stage))
             continue
         items = stage["foreach"]
-        if isinstance(items, str):  # ${var}
-            items = variables[items.strip("${}")]
-        for item in items:
-            body = yaml.safe_load(yaml.safe_dump(stage["do"]).replace("${item}", str(item)))
-            instances.append((name, item, body))
+        if isinstance(items, str):  # ${var}: dvc.yaml's vars first, then params.yaml
+            key = items.strip("${}")
+            items = variables[key] if key in variables else _lookup(params, key)
+        text = yaml.safe_dump(stage["do"])
+        if isinstance(items, dict):
+            for key, item in items.items():
+                body = yaml.safe_load(text.replace("${key}", key).replace("${item.task}", item["task"]))
+                instances.append((name, item["task"], body))
+        else:
+            for item in items:
+                instances.append((name, item, yaml.safe_load(text.replace("${item}", str(item)))))
     return instances
 
 
@@ -96,13 +110,23 @@ def test_dvc_yaml_outs_are_the_stage_paths():
             "modes": [paths.modes_dir / "modes.parquet", paths.modes_dir / "modes.json"],
             "labels": [paths.modes_dir / "actions.json"],
         }.get(name)
+        if name == "train_variant":
+            expected = [paths.variant_dir(_variants_of(stage)[0]) / "model.pt"]
         if expected is None:
             continue
         outs = [REPO / str(next(iter(o)) if isinstance(o, dict) else o) for o in stage["outs"]]
         assert outs == expected, name
-        assert stage["cmd"] == f"outcome run {name} --task {task}"
+        if name == "train_variant":
+            assert stage["cmd"] == f"outcome run train --task {task} --variant {_variants_of(stage)[0]}"
+        else:
+            assert stage["cmd"] == f"outcome run {name} --task {task}"
         checked += 1
-    assert checked >= 8  # four stages for each of the cuboid variants at least
+    assert checked >= 8 + 2  # four stages for each of the cuboid variants at least, and two model variants
+
+
+def _variants_of(stage: dict) -> list[str]:
+    """The variant name in a resolved train_variant stage's command."""
+    return [stage["cmd"].split("--variant ")[1]]
 
 
 def test_every_parameter_dvc_tracks_is_in_the_default_params():

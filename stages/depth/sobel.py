@@ -17,11 +17,12 @@ is first brought to the B-bit range, then mapped to ``(value - h) / h``, in [-1,
 
 - Gx, Gy: value = h + G / 8 (|G| <= 4 M, so value stays within [0, 2h]; 0 gradient -> 0.0);
 - magnitude: value = sqrt(Gx^2 + Gy^2) / (4 sqrt 2), in [0, M] (0 gradient -> -1.0);
-- depth (the variant, ``third_channel: depth``): value = I_m itself (table height -> -1.0).
+- depth: value = I_m itself (table height -> -1.0).
 
-The variant replaces the magnitude by the raw bitmap (the thesis's stacking task, A3); it
-transferred worse to real images because it loses the invariance of gradients to
-systematic depth offsets, so Sobel magnitude is the default.
+A model's input is three of these: ``gx, gy, magnitude`` by default, or ``gx, gy, depth``
+for the raw-depth variant of the thesis's stacking task (A3). The variant transferred
+worse to real images because it loses the invariance of gradients to systematic depth
+offsets, so Sobel magnitude is the default.
 """
 
 from __future__ import annotations
@@ -34,11 +35,10 @@ import numpy as np
 
 from pipeline.errors import InputError
 
-ThirdChannel = Literal["magnitude", "depth"]
-CHANNEL_NAMES: dict[str, tuple[str, str, str]] = {
-    "magnitude": ("gx", "gy", "magnitude"),
-    "depth": ("gx", "gy", "depth"),
-}
+Channel = Literal["gx", "gy", "magnitude", "depth"]
+CHANNELS: tuple[str, ...] = ("gx", "gy", "magnitude", "depth")  # every channel this module computes
+SOBEL_INPUT: tuple[str, ...] = ("gx", "gy", "magnitude")  # SPEC A6's input, the default
+RAW_DEPTH_INPUT: tuple[str, ...] = ("gx", "gy", "depth")  # SPEC A6's stacking variant
 
 # SPEC A6's kernels, as convolution kernels (for reference and the tests).
 SOBEL_X = np.array([[1, 0, -1], [2, 0, -2], [1, 0, -1]], dtype=np.float32)
@@ -56,42 +56,44 @@ def sobel(bitmap: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return gx, gy
 
 
-def network_channels(bitmap: np.ndarray, bit_depth: int, third: ThirdChannel = "magnitude") -> np.ndarray:
-    """The three input channels of a B-bit bitmap, normalised about half the bit depth.
+def network_channels(bitmap: np.ndarray, bit_depth: int, channels: tuple[str, ...] = SOBEL_INPUT) -> np.ndarray:
+    """Input channels of a B-bit bitmap, normalised about half the bit depth.
 
     Args:
         bitmap: (height, width) integer intensities 0 .. 2^B - 1 (heights, see
             :mod:`stages.depth.bitmap`).
         bit_depth: B, in 2 .. 16.
-        third: ``"magnitude"`` (default) or ``"depth"`` for the raw bitmap.
+        channels: Names from :data:`CHANNELS`, in the order wanted (default: Gx, Gy, magnitude).
 
     Returns:
-        float32 (3, height, width): Gx, Gy and the third channel, each in [-1, 1].
+        float32 (len(channels), height, width), each channel in [-1, 1].
 
     Raises:
-        InputError: A bit depth outside 2 .. 16, an unknown third channel, or a bitmap
-            value above 2^B - 1.
+        InputError: A bit depth outside 2 .. 16, an unknown or repeated channel, or a
+            bitmap value above 2^B - 1.
     """
     if not 2 <= bit_depth <= 16:
         raise InputError(f"bit_depth: expected 2 .. 16, got {bit_depth!r}")
-    if third not in CHANNEL_NAMES:
-        raise InputError(f"third channel: expected one of {sorted(CHANNEL_NAMES)}, got {third!r}")
+    unknown = [c for c in channels if c not in CHANNELS]
+    if unknown or not channels or len(set(channels)) != len(channels):
+        raise InputError(f"channels: expected distinct names from {list(CHANNELS)}, got {list(channels)}")
     image = np.asarray(bitmap)
     max_value = (1 << bit_depth) - 1
     if image.size and int(image.max()) > max_value:
         raise InputError(f"bitmap: expected intensities <= 2^{bit_depth} - 1 = {max_value}, got {int(image.max())}")
     half = float(1 << (bit_depth - 1))
     gx, gy = sobel(image)
-    out = np.empty((3,) + image.shape, dtype=np.float32)
-    # (h + G / 8 - h) / h = G / (8 h)
-    np.multiply(gx, np.float32(1.0 / (8.0 * half)), out=out[0])
-    np.multiply(gy, np.float32(1.0 / (8.0 * half)), out=out[1])
-    if third == "magnitude":
-        # numpy, not cv2.magnitude: OpenCV's result differed in the last bit between
-        # processes (a dask worker and the client), and the dataset must not.
-        magnitude = np.sqrt(gx * gx + gy * gy)
-        np.multiply(magnitude, np.float32(1.0 / (4.0 * math.sqrt(2.0) * half)), out=out[2])
-    else:
-        out[2] = image.astype(np.float32) * np.float32(1.0 / half)
-    out[2] -= np.float32(1.0)
+    out = np.empty((len(channels),) + image.shape, dtype=np.float32)
+    for k, name in enumerate(channels):
+        if name in ("gx", "gy"):  # (h + G / 8 - h) / h = G / (8 h)
+            np.multiply(gx if name == "gx" else gy, np.float32(1.0 / (8.0 * half)), out=out[k])
+            continue
+        if name == "magnitude":
+            # numpy, not cv2.magnitude: OpenCV's result differed in the last bit between
+            # processes (a dask worker and the client), and the dataset must not.
+            magnitude = np.sqrt(gx * gx + gy * gy)
+            np.multiply(magnitude, np.float32(1.0 / (4.0 * math.sqrt(2.0) * half)), out=out[k])
+        else:
+            out[k] = image.astype(np.float32) * np.float32(1.0 / half)
+        out[k] -= np.float32(1.0)
     return out

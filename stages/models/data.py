@@ -9,7 +9,8 @@ Any ML engineer can use it without the rest of the pipeline::
 
 ``target="image"`` gives the judged object's mode (frames with exactly one judged object),
 ``target="pixels"`` the per-pixel class map (int64 H x W, 255 = ignore) for segmentation,
-over every frame. DBSCAN's outliers (``noise``) are no mode: images of a noise placement
+over every frame. ``channels=("gx", "gy", "depth")`` keeps those input channels only, in
+that order (the folder must hold them: ``preprocess.task_channels``). DBSCAN's outliers (``noise``) are no mode: images of a noise placement
 are left out, and noise pixels are ignored.
 """
 
@@ -52,7 +53,7 @@ def _decode_inputs(frames: pa.Table) -> np.ndarray:
 class PreprocessedDataset(Dataset):
     """Network inputs and targets of a preprocessed folder, held in memory as tensors."""
 
-    def __init__(self, folder: Path | str, target: str = "image"):
+    def __init__(self, folder: Path | str, target: str = "image", channels: tuple[str, ...] | None = None):
         if target not in ("image", "pixels"):
             raise ValueError(f"target must be 'image' or 'pixels', not {target!r}")
         frames, classes = read_preprocessed(Path(folder))
@@ -78,8 +79,18 @@ class PreprocessedDataset(Dataset):
                 y[y == noise] = CLASS_IGNORE
             self.y = torch.as_tensor(y)
         self.episodes = frames.column("episode").to_numpy()
-        self.channels = tuple(frames.column("channels")[0].as_py().split(",")) if frames.num_rows else ()
-        self.x = torch.from_numpy(_decode_inputs(frames).copy())
+        stored = tuple(frames.column("channels")[0].as_py().split(",")) if frames.num_rows else ()
+        x = _decode_inputs(frames)
+        if channels is not None and frames.num_rows and tuple(channels) != stored:
+            missing = [c for c in channels if c not in stored]
+            if missing:
+                raise SchemaError(f"{folder}: the inputs hold channels {','.join(stored)}, not {','.join(missing)}; "
+                                  "add them to preprocess.task_channels for this task and rerun preprocess")
+            x = x[:, [stored.index(c) for c in channels]]  # fancy indexing: a writable copy
+        else:
+            x = x.copy()  # the decoded buffer is read-only
+        self.channels = tuple(channels) if channels is not None and frames.num_rows else stored
+        self.x = torch.from_numpy(x)
 
     def __len__(self) -> int:
         return len(self.y)

@@ -134,13 +134,15 @@ def test_preprocess_writes_network_inputs_and_targets(rendered):
             assert names[row["image_class"]] == row["image_mode"]
 
 
-def test_raw_depth_variant(rendered, tmp_path):
+def test_raw_depth_channel_for_the_variant(rendered, tmp_path):
     root = copy_of(rendered, tmp_path / "root")
-    result = summary(root, "preprocess", "preprocess.third_channel=depth", "preprocess.bitmap.bit_depth=12")
-    assert result["images"] == EPISODES and "gx,gy,depth" in result["input"]
+    result = summary(root, "preprocess", f"preprocess.task_channels={{{TASK}: [gx, gy, magnitude, depth]}}",
+                     "preprocess.bitmap.bit_depth=12")
+    assert result["images"] == EPISODES and "4 x 128 x 128 float32 (gx,gy,magnitude,depth)" in result["input"]
     row = pq.read_table(root / "datasets" / TASK / "preprocessed" / "shard-00000.parquet").to_pylist()[0]
     x = np.frombuffer(row["input"], "<f4").reshape(row["input_shape"])
-    assert row["channels"] == "gx,gy,depth" and x[2].min() >= -1.0 and x[2].max() > -0.9  # heights, not gradients
+    assert row["channels"] == "gx,gy,magnitude,depth" and x.shape[0] == 4
+    assert x[3].min() >= -1.0 and x[3].max() > -0.9  # heights, not gradients
 
 
 def test_mode_targets_come_from_modes_parquet(rendered, tmp_path):

@@ -7,7 +7,7 @@ import pytest
 from scipy.signal import convolve2d
 
 from pipeline.errors import InputError
-from stages.depth.sobel import SOBEL_X, SOBEL_Y, network_channels, sobel
+from stages.depth.sobel import CHANNELS, RAW_DEPTH_INPUT, SOBEL_INPUT, SOBEL_X, SOBEL_Y, network_channels, sobel
 
 
 def ramp(slope_u: float, slope_v: float, shape=(32, 40)) -> np.ndarray:
@@ -56,10 +56,18 @@ def test_channels_are_normalised_about_half_the_bit_depth():
 
 def test_raw_depth_variant_replaces_the_magnitude():
     image = ramp(1, 2)
-    sob, raw = network_channels(image, 8, "magnitude"), network_channels(image, 8, "depth")
+    sob, raw = network_channels(image, 8, SOBEL_INPUT), network_channels(image, 8, RAW_DEPTH_INPUT)
     assert np.array_equal(sob[:2], raw[:2])
     assert np.allclose(raw[2], image.astype(np.float32) / 128 - 1)
     assert not np.allclose(sob[2], raw[2])
+
+
+def test_any_subset_of_channels_in_the_order_asked():
+    image = ramp(1, 2)
+    every = network_channels(image, 8, CHANNELS)
+    assert every.shape == (4, 32, 40)
+    picked = network_channels(image, 8, ("depth", "gx"))
+    assert np.array_equal(picked[0], every[3]) and np.array_equal(picked[1], every[0])
 
 
 def test_bad_inputs():
@@ -67,7 +75,9 @@ def test_bad_inputs():
         network_channels(np.zeros((4, 4), np.uint8), 17)
     with pytest.raises(InputError, match="2\\^4 - 1"):
         network_channels(np.full((4, 4), 200, np.uint8), 4)
-    with pytest.raises(InputError, match="third channel"):
-        network_channels(np.zeros((4, 4), np.uint8), 8, "rgb")  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="channels: expected distinct names"):
+        network_channels(np.zeros((4, 4), np.uint8), 8, ("gx", "rgb"))
+    with pytest.raises(InputError, match="channels: expected distinct names"):
+        network_channels(np.zeros((4, 4), np.uint8), 8, ("gx", "gx", "depth"))
     with pytest.raises(InputError, match="2-D"):
         sobel(np.zeros((2, 4, 4)))

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from pipeline.artefacts import write_parquet
-from pipeline.errors import InputError
+from pipeline.errors import InputError, SchemaError
 from pipeline.provenance import Provenance
 from schemas.depth import CLASSES_V1, PREPROCESSED_V1
 from stages.models import InputSpec, create_model, list_models
@@ -68,20 +68,23 @@ def test_batch_norm_recalibration_averages_the_training_images():
     assert model[0].momentum == 0.1 and model.training
 
 
-def synthetic_preprocessed(folder: Path, n: int, size: int = 32, seed: int = 0) -> None:
-    """Images whose mode is where a bright square sits (left, middle, right); masks to match."""
+def synthetic_preprocessed(folder: Path, n: int, size: int = 32, seed: int = 0,
+                           channels: tuple[str, ...] = ("gx", "gy", "magnitude"), signal: tuple[str, ...] | None = None) -> None:
+    """Images whose mode is where a bright square sits (left, middle, right) in the ``signal``
+    channels (default: all); masks to match."""
     rng = np.random.default_rng(seed)
     rows = []
+    lit = [channels.index(c) for c in (signal or channels)]
     for episode in range(n):
         mode = episode % 3
-        x = rng.normal(0, 0.1, (3, size, size)).astype("<f4")
+        x = rng.normal(0, 0.1, (len(channels), size, size)).astype("<f4")
         mode_map = np.zeros((size, size), np.uint8)
         mode_map[size // 4 :, :] = 1  # "container" band
         c0 = 2 + mode * (size // 3)
-        x[:, 10:18, c0 : c0 + 6] += 0.8
+        x[lit, 10:18, c0 : c0 + 6] += 0.8
         mode_map[10:18, c0 : c0 + 6] = 2 + mode
-        rows.append({"episode": episode, "input": x.tobytes(), "input_shape": [3, size, size], "input_dtype": "<f4",
-                     "channels": "gx,gy,magnitude", "mode_map": mode_map.tobytes(), "mode_map_shape": [size, size],
+        rows.append({"episode": episode, "input": x.tobytes(), "input_shape": list(x.shape), "input_dtype": "<f4",
+                     "channels": ",".join(channels), "mode_map": mode_map.tobytes(), "mode_map_shape": [size, size],
                      "image_class": 2 + mode, "image_mode": MODES[mode], "n_objects": 1, "crop_u_px": 0, "crop_v_px": 0,
                      "crop_width_px": size, "crop_height_px": size, "valid_share": 1.0})
     provenance = Provenance("", 0, "preprocess", "test")
@@ -128,6 +131,45 @@ def test_train_and_evaluate_stages(synthetic_root, outcome, task, key, floor):
     card = (synthetic_root / "models" / task / "MODEL_CARD.md").read_text()
     assert "inference" in card and payload["model_name"] in card
     assert (synthetic_root / "models" / task / "confusion.csv").read_text().startswith("actual,predicted,count")
+
+
+def test_a_model_variant_trains_on_its_channels_into_a_folder_of_its_own(tmp_path, outcome, capsys):
+    task = "cuboid_placement_single"
+    write_params(tmp_path)
+    # The modes show only in the raw-depth channel: a variant reading it must learn them.
+    synthetic_preprocessed(tmp_path / "datasets" / task / "preprocessed", 300, channels=("gx", "gy", "magnitude", "depth"),
+                           signal=("depth",))
+    variants = f"train.variants={{raw: {{task: {task}, model: cnn_small, channels: [gx, gy, depth]}}}}"
+    common = ["--root", tmp_path, "--set", variants, "--set", "train.epochs=10", "--set", "train.validation_share=0.2",
+              "--set", "train.threads=1", "--set", "train.learning_rate=0.01", "--set", "train.batch_size=32"]
+    assert outcome("run", "train", "--task", task, "--variant", "raw", *common) == 0
+    folder = tmp_path / "models" / task / "variants" / "raw"
+    payload = torch.load(folder / "model.pt", map_location="cpu", weights_only=True)
+    assert payload["input_spec"]["channels"] == ["gx", "gy", "depth"] and payload["variant"] == "raw"
+    assert not (tmp_path / "models" / task / "model.pt").exists()  # the task's own model is untouched
+    assert outcome("run", "evaluate", "--task", task, "--variant", "raw", "--root", tmp_path, "--set", variants) == 0
+    metrics = json.loads((folder / "metrics.json").read_text())
+    assert metrics["variant"] == "raw" and metrics["input_channels"] == ["gx", "gy", "depth"]
+    assert metrics["validation"]["top1_accuracy"] >= 0.95
+    assert "(variant raw)" in (folder / "MODEL_CARD.md").read_text()
+    capsys.readouterr()
+    # Bad names fail before any training, saying what exists.
+    assert outcome("run", "train", "--task", task, "--variant", "nope", *common) != 0
+    assert "not in train.variants (defined: raw)" in capsys.readouterr().err
+    assert outcome("run", "train", "--task", "cuboid_placement", "--variant", "raw", *common) != 0
+    assert "is a model of task 'cuboid_placement_single'" in capsys.readouterr().err
+    assert outcome("run", "features", "--task", task, "--variant", "raw", "--root", tmp_path) != 0
+    assert "takes no --variant" in capsys.readouterr().err
+
+
+def test_a_channel_the_preprocessed_inputs_lack_is_named(tmp_path):
+    folder = tmp_path / "preprocessed"
+    synthetic_preprocessed(folder, 6)
+    with pytest.raises(SchemaError, match="hold channels gx,gy,magnitude, not depth; add them to preprocess.task_channels"):
+        PreprocessedDataset(folder, target="image", channels=("gx", "gy", "depth"))
+    picked = PreprocessedDataset(folder, target="image", channels=("magnitude", "gx"))
+    every = PreprocessedDataset(folder, target="image")
+    assert picked.channels == ("magnitude", "gx") and torch.equal(picked.x[:, 0], every.x[:, 2])
 
 
 def test_checkpoint_of_another_preprocessing_version_is_refused(tmp_path):
