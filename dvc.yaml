@@ -176,6 +176,7 @@ stages:
         - train.models
         - train.model_kwargs
         - train.channels
+        - train.task_channels
         - train.epochs
         - train.batch_size
         - train.learning_rate

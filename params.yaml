@@ -229,8 +229,9 @@ preprocess:                  # network inputs and targets (SPEC A5, A6)
     crop_margin: 0.15        # crop = container box + 15 % of its size on each side
     output_px: [128, 128]    # network input (height, width)
   channels: [gx, gy, magnitude]   # input channels written for every task (stages/depth/sobel.py) ...
-  task_channels:             # ... or these: stacking's also carry the raw bitmap, for its raw-depth variant (SPEC A6)
-    stacking: [gx, gy, magnitude, depth]
+  task_channels:             # ... or these. change: the height change since the frame before the release;
+    clutter_placement: [gx, gy, magnitude, change]          # depth: the raw bitmap (SPEC A6's stacking variant)
+    stacking: [gx, gy, magnitude, depth, change]
 
 train:                       # outcome models (stages/models: outcome list shows the registry)
   models:                    # task -> registered model
@@ -239,11 +240,15 @@ train:                       # outcome models (stages/models: outcome list shows
     clutter_placement: cnn_small          # one judged object (the bottle) per image
     stacking: cnn_small                   # one judged object (the placed box) per image
   model_kwargs: {}           # task -> keyword arguments of the model's builder
-  channels: [gx, gy, magnitude]    # input channels of each task's own model (SPEC A6: Sobel)
+  channels: [gx, gy, magnitude]    # input channels of each task's own model (SPEC A6: Sobel) ...
+  task_channels:             # ... or these: the YCB tasks also see what the placement changed
+    clutter_placement: [gx, gy, magnitude, change]
+    stacking: [gx, gy, magnitude, change]
   variants:                  # more models of a task, trained and scored alike: models/<task>/variants/<name>/
-    clutter_placement_resnet18: {task: clutter_placement, model: resnet18_depth}   # the thesis's classifier
-    stacking_resnet18: {task: stacking, model: resnet18_depth}
-    stacking_raw_depth: {task: stacking, model: cnn_small, channels: [gx, gy, depth]}   # SPEC A6's variant
+    # the thesis's classifier; 14x the small CNN's compute, so fewer epochs on a CPU
+    clutter_placement_resnet18: {task: clutter_placement, model: resnet18_depth, channels: [gx, gy, magnitude, change], epochs: 6}
+    stacking_resnet18: {task: stacking, model: resnet18_depth, channels: [gx, gy, magnitude, change], epochs: 6}
+    stacking_raw_depth: {task: stacking, model: cnn_small, channels: [gx, gy, depth, change]}   # SPEC A6's variant
   epochs: 12
   batch_size: 64
   learning_rate: 0.002

@@ -78,6 +78,8 @@ def _parser() -> argparse.ArgumentParser:
     predict.add_argument("--intrinsics", default=None, metavar="FX,FY,CX,CY",
                          help="camera intrinsics in pixels (default: the training camera's)")
     predict.add_argument("--crop", default=None, metavar="U,V,W,H", help="crop in image pixels (default: centred)")
+    predict.add_argument("--before", type=Path, default=None, metavar="IMAGE",
+                         help="depth image of the same view before the placement (models reading the 'change' channel)")
     predict.add_argument("--labels", type=Path, default=None, help="labels file (default: ROOT/labels/TASK.yaml)")
     predict.add_argument("--root", type=Path, default=None, metavar="DIR")
     predict.add_argument("--json", action="store_true", help="print one JSON object")
@@ -150,7 +152,8 @@ def main(argv: list[str] | None = None) -> int:
             from stages.predict import predict, print_prediction
 
             root = (args.root or find_root()).resolve()
-            result = predict(args.model, args.image, args.scale, args.intrinsics, args.crop, args.labels, root)
+            result = predict(args.model, args.image, args.scale, args.intrinsics, args.crop, args.labels, root,
+                             before_path=args.before)
             print_prediction(result, args.json, out)
         else:
             from stages import commands

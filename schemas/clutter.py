@@ -44,12 +44,12 @@ CLUTTER_EPISODES_V1 = TableSchema(
     ),
 )
 
-CLUTTER_OBJECTS_V1 = TableSchema(
+CLUTTER_OBJECTS_V2 = TableSchema(
     name="clutter.objects",
-    version=1,
+    version=2,
     doc=(
         "One row per object: the manipuland is object 0 (body 'o0'), clutter objects 1..n. Sampled release pose,"
-        " final pose, speed, contacts and supports at rest."
+        " pose just before the manipuland's release, final pose, speed, contacts and supports at rest."
     ),
     columns=(
         Column("episode", _I64, "", "episode index"),
@@ -68,6 +68,11 @@ CLUTTER_OBJECTS_V1 = TableSchema(
         Column("drop_pitch_rad", _F64, "rad", "sampled release pitch"),
         Column("drop_yaw_rad", _F64, "rad", "sampled release yaw"),
         Column("rectified_lift_m", _F64, "m", "height added to remove overlaps at release (0 if none)"),
+        *(Column(f"before_{k}", _F64, unit, f"body-frame origin {what} when the manipuland is released (the settled "
+                 "clutter a camera sees before the placement); NaN for the manipuland and where the clutter never settled")
+          for k, unit, what in (("x_m", "m", "x, world frame"), ("y_m", "m", "y"), ("z_m", "m", "z"),
+                                ("qw", "", "orientation quaternion w"), ("qx", "", "quaternion x"),
+                                ("qy", "", "quaternion y"), ("qz", "", "quaternion z"))),
         Column("final_x_m", _F64, "m", "final body-frame origin x, world frame"),
         Column("final_y_m", _F64, "m", "final body-frame origin y, world frame"),
         Column("final_z_m", _F64, "m", "final body-frame origin z, world frame"),

@@ -47,9 +47,9 @@ FLAGS = (FLAG_OK, FLAG_CAMERA_INSIDE, FLAG_SEES_NOTHING, FLAG_NO_CONTAINER)
 # Class indices of the preprocessed mode maps; modes follow from index 2 (classes.parquet).
 CLASS_BACKGROUND, CLASS_CONTAINER, CLASS_FIRST_MODE, CLASS_IGNORE = 0, 1, 2, 255
 
-FRAMES_V1 = TableSchema(
+FRAMES_V2 = TableSchema(
     name="depth.frames",
-    version=1,
+    version=2,
     doc="One synthetic Kinect v1 frame per episode that ended 'ok': depth (mm), instance mask and camera.",
     columns=(
         Column("episode", _I64, "", "episode index"),
@@ -63,6 +63,9 @@ FRAMES_V1 = TableSchema(
         Column("cy", _F64, "px", "principal point row"),
         Column("depth_mm", _BIN, "mm", "uint16 LE (height, width) depth z, 0 = no measurement"),
         Column("mask", _BIN, "", "uint8 (height, width): 0 nothing, 1 ground, 2 container, 3+i object i"),
+        Column("before_depth_mm", _BIN, "mm",
+               "uint16 LE (height, width) depth of the same view just before the release (the settled clutter or "
+               "stack, the released object not yet there), its own sensor noise; null where the task has none"),
         Column("world_to_camera", pa.list_(_F64, 16), "m", "4x4 row-major pose mapping world points to the camera frame"),
         Column("camera_x_m", _F64, "m", "camera position x, world frame"),
         Column("camera_y_m", _F64, "m", "camera position y, world frame"),

@@ -6,6 +6,9 @@ the fitted ground plane as a B-bit bitmap, the crop, the resize and the Sobel ch
 A real camera's pose is not known, so the tabletop frame comes from the RANSAC plane fit
 itself (height = signed distance from the dominant plane). The crop is ``--crop U,V,W,H``
 in image pixels (for example around the container), else the centred square of the frame.
+A model that reads the ``change`` channel (the YCB tasks' own models) also needs
+``--before IMAGE``: the same view just before the placement, preprocessed alike with the
+plane fitted on the image after.
 
 Images: a 16-bit PNG with ``--scale`` metres per unit (default 0.001, millimetres; TUM
 frames use 0.0002), 0 = no depth; or a ``.npy`` array of metres, NaN = no depth.
@@ -26,7 +29,7 @@ from stages.depth.bitmap import BitmapParams, Crop, cut, intensity_from_mm, resi
 from stages.depth.camera import Intrinsics
 from stages.depth.kinect import to_millimetres_u16
 from stages.depth.planes import PlaneRemovalParams, fit_plane, plane_distance
-from stages.depth.sobel import network_channels
+from stages.depth.sobel import NEEDS_BEFORE, network_channels
 from stages.labels import read_labels
 
 
@@ -73,28 +76,43 @@ def parse_crop(text: str | None, shape: tuple[int, int], aspect: float) -> Crop:
     return Crop((width - w) // 2, (height - h) // 2, w, h)
 
 
-def model_input(depth_m: np.ndarray, intrinsics: Intrinsics, meta: dict[str, Any], crop_text: str | None) -> np.ndarray:
-    """The (channels, H, W) float32 input the checkpoint's model expects."""
+def model_input(depth_m: np.ndarray, intrinsics: Intrinsics, meta: dict[str, Any], crop_text: str | None,
+                before_m: np.ndarray | None = None) -> np.ndarray:
+    """The (channels, H, W) float32 input the checkpoint's model expects (``before_m``: the
+    depth before the placement, metres, for the ``change`` channel)."""
+    channels = tuple(meta["input_spec"]["channels"])
+    if NEEDS_BEFORE in channels and before_m is None:
+        raise InputError(f"this {meta['task']} model reads the {NEEDS_BEFORE!r} channel: pass --before IMAGE, the depth "
+                         "image of the same view just before the placement")
+    if before_m is not None and before_m.shape != depth_m.shape:
+        raise InputError(f"--before: expected an image of the same size as the image, {depth_m.shape[1]}x{depth_m.shape[0]} "
+                         f"px, got {before_m.shape[1]}x{before_m.shape[0]}")
     plane_params = PlaneRemovalParams(**meta["plane_removal"])
     plane = fit_plane(depth_m, intrinsics, plane_params.model_copy(update={"enabled": True}))
-    depth = depth_m.copy()
-    if plane_params.enabled:
-        depth[np.abs(plane_distance(depth_m, intrinsics, plane)) <= plane_params.distance_threshold_m] = np.nan
     # The tabletop frame from the plane: height = n . p + d (unit normal towards the camera).
     camera_to_world = np.eye(4)
     camera_to_world[2, :3], camera_to_world[2, 3] = plane[:3], plane[3]
     bitmap = BitmapParams(**meta["preprocess"]["bitmap"])
     height, width = bitmap.output_px
-    crop = parse_crop(crop_text, depth.shape, width / height)
-    window = cut(to_millimetres_u16(depth), crop)
-    image = intensity_from_mm(window, camera_to_world, intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy,
-                              (crop.u, crop.v), bitmap)
-    return network_channels(resize(image, bitmap), bitmap.bit_depth, tuple(meta["input_spec"]["channels"]))
+    crop = parse_crop(crop_text, depth_m.shape, width / height)
+
+    def bitmap_of(depth_in: np.ndarray) -> np.ndarray:
+        """The bitmap of one image, the plane fitted on the image after removed where the task's data had it."""
+        depth = depth_in.copy()
+        if plane_params.enabled:
+            depth[np.abs(plane_distance(depth_in, intrinsics, plane)) <= plane_params.distance_threshold_m] = np.nan
+        window = cut(to_millimetres_u16(depth), crop)
+        image = intensity_from_mm(window, camera_to_world, intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy,
+                                  (crop.u, crop.v), bitmap)
+        return resize(image, bitmap)
+
+    before = bitmap_of(before_m) if NEEDS_BEFORE in channels else None
+    return network_channels(bitmap_of(depth_m), bitmap.bit_depth, channels, before)
 
 
 def predict(model_path: Path, image_path: Path, scale: float, intrinsics_text: str | None, crop: str | None,
-            labels_path: Path | None, root: Path) -> dict[str, Any]:
-    """Mode probabilities and corrective actions for one depth image."""
+            labels_path: Path | None, root: Path, before_path: Path | None = None) -> dict[str, Any]:
+    """Mode probabilities and corrective actions for one depth image (and the one before the placement)."""
     import torch
 
     from stages.models.checkpoint import load_checkpoint
@@ -103,7 +121,8 @@ def predict(model_path: Path, image_path: Path, scale: float, intrinsics_text: s
     depth = load_depth(image_path, scale)
     given = {} if intrinsics_text is None else _intrinsics(intrinsics_text)
     intrinsics = Intrinsics(**{**meta["intrinsics"], "width": depth.shape[1], "height": depth.shape[0], **given})
-    x = torch.from_numpy(model_input(depth, intrinsics, meta, crop))[None]
+    before = None if before_path is None else load_depth(before_path, scale)
+    x = torch.from_numpy(model_input(depth, intrinsics, meta, crop, before))[None]
     with torch.inference_mode():
         probabilities = torch.softmax(model(x), dim=1)[0].numpy()
     labels_path = labels_path or TaskPaths(root, meta["task"]).labels

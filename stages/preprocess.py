@@ -3,8 +3,10 @@
 Reads ``datasets/<task>/depth/frames-*.parquet``, ``datasets/<task>/features.parquet`` and,
 when it exists, ``datasets/<task>/modes/modes.parquet``. For every frame flagged ``ok``:
 heights in the tabletop frame -> B-bit bitmap, crop around the container, resize
-(:mod:`stages.depth.bitmap`), then Sobel channels normalised about half the bit depth
-(:mod:`stages.depth.sobel`). Targets: the mode map (each object's pixels take its
+(:mod:`stages.depth.bitmap`), then the input channels normalised about half the bit depth
+(:mod:`stages.depth.sobel`: Sobel Gx, Gy, magnitude by default; ``preprocess.task_channels``
+may add the raw bitmap ``depth`` and, for a task that renders the scene before the
+release, the height ``change`` since then). Targets: the mode map (each object's pixels take its
 placement's class, container and background are classes of their own) and the image's
 class where exactly one object is judged.
 
@@ -37,19 +39,19 @@ import pyarrow.parquet as pq
 from pydantic import Field, model_validator
 
 from pipeline.artefacts import check_schema, read_parquet, read_provenance, staged_dir, write_parquet
-from pipeline.errors import SchemaError
+from pipeline.errors import ConfigError, SchemaError
 from pipeline.mcap_io import write_bytes_atomic
 from pipeline.params import Section, params_hash
 from pipeline.provenance import Provenance, file_digest
 from pipeline.runner import Shard, run_shards
 from pipeline.stage import STAGES, Stage, StageContext
 from schemas.depth import (
-    CLASS_BACKGROUND, CLASS_CONTAINER, CLASS_FIRST_MODE, CLASS_IGNORE, CLASSES_V1, DEPTH_DIR, FLAG_OK, FRAMES_V1,
+    CLASS_BACKGROUND, CLASS_CONTAINER, CLASS_FIRST_MODE, CLASS_IGNORE, CLASSES_V1, DEPTH_DIR, FLAG_OK, FRAMES_V2,
     MASK_CONTAINER, MASK_FIRST_OBJECT, MASK_GROUND, PREPROCESSED_DIR, PREPROCESSED_V1,
 )
 from stages.config import SECTIONS
 from stages.depth.bitmap import BitmapParams, crop_around, cut, intensity_from_mm, resize
-from stages.depth.sobel import CHANNELS, SOBEL_INPUT, Channel, network_channels
+from stages.depth.sobel import CHANNELS, NEEDS_BEFORE, SOBEL_INPUT, Channel, network_channels
 from stages.depth_mcap import parquet_bytes, worker_setup
 from stages.tasks import TASKS
 
@@ -122,16 +124,19 @@ def placement_modes(paths, task) -> tuple[dict[tuple[int, int], str], list[str],
 
 
 def preprocess_frame(frame: dict, depth_mm: np.ndarray, mask: np.ndarray, lut: np.ndarray,
-                     params: PreprocessParams, channels: tuple[str, ...] = SOBEL_INPUT) -> dict:
+                     params: PreprocessParams, channels: tuple[str, ...] = SOBEL_INPUT,
+                     before_mm: np.ndarray | None = None) -> dict:
     """Inputs and targets of one ``ok`` frame.
 
     Args:
-        frame: The frame's scalar columns of :data:`FRAMES_V1` (intrinsics, pose, box).
+        frame: The frame's scalar columns of :data:`FRAMES_V2` (intrinsics, pose, box).
         depth_mm: Its (height, width) uint16 depth in millimetres, 0 = none.
         mask: Its (height, width) uint8 instance mask.
         lut: (256,) uint8 instance id -> class index of this episode.
         params: The bitmap parameters.
         channels: The input channels to compute (:data:`stages.depth.sobel.CHANNELS`).
+        before_mm: The frame's depth just before the release (same layout as ``depth_mm``),
+            for the ``change`` channel.
 
     Returns:
         The columns of :data:`PREPROCESSED_V1` except the image-level target.
@@ -139,14 +144,17 @@ def preprocess_frame(frame: dict, depth_mm: np.ndarray, mask: np.ndarray, lut: n
     bitmap = params.bitmap
     crop = crop_around((frame["container_u_min_px"], frame["container_v_min_px"],
                         frame["container_u_max_px"], frame["container_v_max_px"]), bitmap)
-    window = cut(depth_mm, crop)
     world_to_camera = np.asarray(frame["world_to_camera"], dtype=np.float64).reshape(4, 4)
     camera_to_world = np.eye(4)  # the rigid inverse: [R^T, -R^T t]
     camera_to_world[:3, :3] = world_to_camera[:3, :3].T
     camera_to_world[:3, 3] = -world_to_camera[:3, :3].T @ world_to_camera[:3, 3]
-    image = intensity_from_mm(window, camera_to_world, frame["fx"], frame["fy"], frame["cx"], frame["cy"],
-                              (crop.u, crop.v), bitmap)
-    inputs = network_channels(resize(image, bitmap), bitmap.bit_depth, channels)
+    def bitmap_of(depth: np.ndarray) -> np.ndarray:
+        image = intensity_from_mm(cut(depth, crop), camera_to_world, frame["fx"], frame["fy"], frame["cx"], frame["cy"],
+                                  (crop.u, crop.v), bitmap)
+        return resize(image, bitmap)
+
+    before = bitmap_of(before_mm) if NEEDS_BEFORE in channels and before_mm is not None else None
+    inputs = network_channels(bitmap_of(depth_mm), bitmap.bit_depth, channels, before)
     mode_map = resize(cv2.LUT(cut(mask, crop), lut), bitmap, labels=True)
     return {
         "episode": frame["episode"], "input": inputs.astype("<f4", copy=False).tobytes(), "input_shape": list(inputs.shape), "input_dtype": "<f4",
@@ -154,7 +162,7 @@ def preprocess_frame(frame: dict, depth_mm: np.ndarray, mask: np.ndarray, lut: n
         "mode_map": mode_map.tobytes(), "mode_map_shape": list(mode_map.shape),
         "n_objects": frame["n_objects"], "crop_u_px": crop.u, "crop_v_px": crop.v,
         "crop_width_px": crop.width, "crop_height_px": crop.height,
-        "valid_share": float(np.count_nonzero(window)) / window.size,
+        "valid_share": float(np.count_nonzero(cut(depth_mm, crop))) / (crop.width * crop.height),
     }
 
 
@@ -168,18 +176,26 @@ def _lut(object_classes: tuple[int, ...]) -> np.ndarray:
     return lut
 
 
-def _images(column: pa.ChunkedArray, dtype: str, shape: tuple[int, int]) -> list[np.ndarray]:
-    """Zero-copy numpy views of a binary column's images, chunk by chunk (no copies, no bytes)."""
+def _images(column: pa.ChunkedArray, dtype: str, shape: tuple[int, int], nullable: bool = False) -> list[np.ndarray | None]:
+    """Zero-copy numpy views of a binary column's images, chunk by chunk (no copies, no bytes);
+    with ``nullable``, None for a null entry."""
     size = np.dtype(dtype).itemsize * shape[0] * shape[1]
-    images = []
+    images: list[np.ndarray | None] = []
     for chunk in column.chunks:
+        if chunk.null_count == len(chunk):  # e.g. no frame before the release: no data buffer either
+            if not nullable:
+                raise SchemaError(f"{column.type} column: expected images, found nulls")
+            images.extend([None] * len(chunk))
+            continue
         offsets = np.frombuffer(chunk.buffers()[1], dtype=np.int32)[chunk.offset:chunk.offset + len(chunk) + 1]
-        if np.any(np.diff(offsets) != size):
+        lengths = np.diff(offsets)
+        valid = chunk.is_valid().to_numpy(zero_copy_only=False)
+        if np.any(lengths[valid] != size) or (not nullable and not valid.all()):
             raise SchemaError(f"{column.type} column: expected every image to be {shape[0]}x{shape[1]} {dtype}, "
-                              "found images of other sizes")
+                              "found images of other sizes or none")
         data = chunk.buffers()[2]
-        images.extend(np.frombuffer(data, dtype=dtype, count=shape[0] * shape[1], offset=int(o)).reshape(shape)
-                      for o in offsets[:-1])
+        images.extend(np.frombuffer(data, dtype=dtype, count=shape[0] * shape[1], offset=int(o)).reshape(shape) if ok
+                      else None for o, ok in zip(offsets[:-1], valid))
     return images
 
 
@@ -188,20 +204,21 @@ def preprocess_shard(shard: DepthShard, params: PreprocessParams, channels: tupl
     """Preprocess one frames file on a worker: its Parquet bytes and its counts."""
     worker_setup()  # one OpenCV thread; malloc fit for image-sized arrays
     table = pq.read_table(pa.BufferReader(shard.data))
-    frames = table.drop_columns(["depth_mm", "mask"]).to_pylist()
+    frames = table.drop_columns(["depth_mm", "mask", "before_depth_mm"]).to_pylist()
     flags = Counter(f["flag"] for f in frames)
     shape = (frames[0]["height"], frames[0]["width"]) if frames else (0, 0)
     # Views of every frame, flagged ones included: skipping them costs nothing, while
     # filtering the table first would copy every image.
     depths = _images(table.column("depth_mm"), "<u2", shape)
     masks = _images(table.column("mask"), "u1", shape)
+    befores = _images(table.column("before_depth_mm"), "<u2", shape, nullable=True)
     classes = dict(shard.classes)
     rows = []
-    for frame, depth_mm, mask in zip(frames, depths, masks):
+    for frame, depth_mm, mask, before_mm in zip(frames, depths, masks, befores):
         if frame["flag"] != FLAG_OK:
             continue
         object_classes = classes.get(frame["episode"], ())
-        record = preprocess_frame(frame, depth_mm, mask, _lut(object_classes), params, channels)
+        record = preprocess_frame(frame, depth_mm, mask, _lut(object_classes), params, channels, before_mm)
         # The image has a class when exactly one of its objects is judged: the cuboid in
         # cuboid_placement_single, the released object among unjudged clutter or a stack.
         judged = [c for c in object_classes if c != CLASS_IGNORE]
@@ -218,7 +235,7 @@ def _depth_shards(files: list[Path], modes: dict, class_index: dict[str, int]) -
     """One shard per frames file, with the class of every object of its episodes."""
     shards, start = [], 0
     for i, path in enumerate(files):
-        check_schema(path, read_provenance(path), FRAMES_V1)
+        check_schema(path, read_provenance(path), FRAMES_V2)
         ids = pq.read_table(path, columns=["episode", "n_objects"]).to_pylist()
         classes = tuple((r["episode"], tuple(class_index[modes[(r["episode"], o)]] if (r["episode"], o) in modes
                                              else CLASS_IGNORE for o in range(r["n_objects"]))) for r in ids)
@@ -237,6 +254,10 @@ def preprocess_from(ctx: StageContext, depth_dir: Path, out_dir: Path) -> dict[s
     task = TASKS.get(ctx.task)
     params: PreprocessParams = ctx.params.preprocess
     paths = ctx.paths
+    channels = params.channels_of(ctx.task)
+    if NEEDS_BEFORE in channels and task.scene_before_release is None:
+        raise ConfigError(f"preprocess channels of {ctx.task}: {NEEDS_BEFORE!r} needs a frame from before the release, "
+                          f"and {ctx.task} renders none (tasks with one: the YCB tasks)")
     if not depth_dir.is_dir():
         raise SchemaError(f"{depth_dir}: depth frames not found; run 'outcome run render --task {ctx.task}' first")
     files = sorted(depth_dir.glob("frames-*.parquet"))  # none when no episode ended 'ok'
@@ -248,7 +269,6 @@ def preprocess_from(ctx: StageContext, depth_dir: Path, out_dir: Path) -> dict[s
     inputs.update({depth_dir / s.name: hashlib.sha256(s.data).hexdigest() for s in shards})
     provenance = Provenance(schema="", schema_version=0, stage=STAGE, params_hash=params_hash(params),
                             inputs={str(p.relative_to(ctx.root)): d for p, d in inputs.items()})
-    channels = params.channels_of(ctx.task)
     work = functools.partial(preprocess_shard, params=params, channels=channels, class_names=class_names,
                              provenance=provenance)
     flags: Counter = Counter()

@@ -9,8 +9,10 @@ Kinect model (:func:`stages.depth.kinect.simulate_kinect`, from its own generato
 where ``render.plane_removal_tasks`` lists the task (SPEC A5: on for cuboid_placement).
 ``render.seed`` other than 0 renders the same episodes from other viewpoints with other
 noise (streams ``task + ".<seed>.camera"`` and ``".<seed>.kinect"``), for a robustness test set.
+A task that declares ``scene_before_release`` (the YCB tasks) gets a second depth image of
+the same view just before the placement, as the robot's camera saw it before letting go.
 
-Writes ``datasets/<task>/depth/``: ``frames-NNNNN.parquet`` (:data:`schemas.depth.FRAMES_V1`:
+Writes ``datasets/<task>/depth/``: ``frames-NNNNN.parquet`` (:data:`schemas.depth.FRAMES_V2`:
 depth in uint16 millimetres with 0 = none, mask, intrinsics, world -> camera pose, plane,
 flag) and ``frames-NNNNN.mcap`` (:data:`schemas.depth.FRAMES_MCAP_V1`) per shard of
 ``render.shard_episodes`` episodes. The shards follow from the params alone and each is
@@ -41,7 +43,7 @@ from pipeline.registry import did_you_mean
 from pipeline.runner import Shard, episode_rng, make_shards, run_shards
 from pipeline.stage import STAGES, Stage, StageContext
 from schemas.depth import (
-    DEPTH_DIR, FLAG_CAMERA_INSIDE, FLAG_NO_CONTAINER, FLAG_OK, FLAG_SEES_NOTHING, FLAGS, FRAMES_V1, MASK_CONTAINER,
+    DEPTH_DIR, FLAG_CAMERA_INSIDE, FLAG_NO_CONTAINER, FLAG_OK, FLAG_SEES_NOTHING, FLAGS, FRAMES_V2, MASK_CONTAINER,
 )
 from stages.config import SECTIONS
 from stages.depth.camera import Intrinsics, project
@@ -51,6 +53,7 @@ from stages.depth.raycast import geom_labels, raycast
 from stages.depth.viewpoint import ViewpointParams, Viewpoint, geom_containing, sample_viewpoint
 from stages.depth_mcap import FrameView, frames_shard, parquet_bytes, worker_setup
 from stages.tasks import TASKS
+from stages.tasks.physics import pose_at_rest
 
 STAGE = "render"
 SUMMARY_COLUMNS = ["flag", "valid_share", "plane_removed_share", "plane_error_deg"]
@@ -146,15 +149,30 @@ def millimetres(depth_m: np.ndarray) -> np.ndarray:
     return mm.astype(np.uint16)
 
 
+def before_release_depth(task, model, data, objects, view, params: RenderParams, plane: PlaneRemovalParams,
+                         rng: np.random.Generator) -> np.ndarray:
+    """Depth (m, NaN = none) of the same view just before the release: the settled scene the
+    camera saw before the placement, with its own sensor noise (``rng``), and the ground
+    plane removed as in the frame after. Leaves ``data`` posed as before the release.
+    """
+    pose_at_rest(model, data, task.scene_before_release(list(objects)))
+    labels = geom_labels(model)
+    cast = raycast(model, data, view.pose, params.intrinsics, params.max_depth_m, params.raycast_step_px, labels)
+    measured = simulate_kinect(cast.depth_m, params.intrinsics, params.kinect, rng)
+    return remove_ground_plane(measured, params.intrinsics, plane).depth_m
+
+
 def render_frame(task_name: str, episode: dict, objects: tuple, physics: Any, params: RenderParams,
                  plane: PlaneRemovalParams, seed: int) -> tuple[dict, FrameView]:
-    """One episode's frame: its table row (:data:`FRAMES_V1`) and its MCAP view.
+    """One episode's frame: its table row (:data:`FRAMES_V2`) and its MCAP view.
 
     Flags, in the order they are checked: ``camera_inside_object`` (the sampled camera
     centre lies in a geom or below the ground; nothing is cast, the images are zero),
     ``sees_nothing`` (the sensor model returns fewer than ``min_valid_pixels`` depths;
     zero depth), ``container_out_of_view`` (the scene has a container but no container
-    pixel is in the clean mask; the images are kept), else ``ok``.
+    pixel is in the clean mask; the images are kept), else ``ok``. A task with a
+    ``scene_before_release`` also gets ``before_depth_mm``: the same view just before the
+    placement, with its own sensor noise (stream ``<task>.kinect.before``).
 
     Args:
         task_name: The registered task whose ``final_scene`` rebuilds the episode.
@@ -167,7 +185,8 @@ def render_frame(task_name: str, episode: dict, objects: tuple, physics: Any, pa
     """
     intr = params.intrinsics
     index = int(episode["episode"])
-    model, data = TASKS.get(task_name).final_scene(episode, list(objects), physics)
+    task = TASKS.get(task_name)
+    model, data = task.final_scene(episode, list(objects), physics)
     centre = np.array([episode["container_x_m"], episode["container_y_m"],
                        episode["container_floor_z_m"] + episode["container_height_m"] / 2])
     stream = task_name if params.seed == 0 else f"{task_name}.{params.seed}"
@@ -191,6 +210,10 @@ def render_frame(task_name: str, episode: dict, objects: tuple, physics: Any, pa
             # A task without container geoms (stacking aims at a workspace box) has none to miss.
             missed = np.any(labels == MASK_CONTAINER) and not np.any(mask == MASK_CONTAINER)
             flag = FLAG_NO_CONTAINER if missed else FLAG_OK
+    before_mm = None
+    if task.scene_before_release is not None and flag != FLAG_CAMERA_INSIDE:
+        before_mm = millimetres(before_release_depth(task, model, data, objects, view, params, plane,
+                                                     episode_rng(seed, f"{stream}.kinect.before", index)))
     depth_mm = millimetres(depth)
     true_normal = view.pose.rotation[2]  # world up in the camera frame: the third row of R
     error = None if fitted is None else math.degrees(math.acos(min(1.0, abs(float(np.dot(fitted[:3], true_normal))))))
@@ -199,6 +222,7 @@ def render_frame(task_name: str, episode: dict, objects: tuple, physics: Any, pa
         "episode": index, "flag": flag, "n_objects": len(objects),
         "width": intr.width, "height": intr.height, "fx": intr.fx, "fy": intr.fy, "cx": intr.cx, "cy": intr.cy,
         "depth_mm": depth_mm.tobytes(), "mask": mask.tobytes(),
+        "before_depth_mm": None if before_mm is None else before_mm.tobytes(),
         "world_to_camera": view.pose.world_to_camera().ravel().tolist(),
         "camera_x_m": view.pose.position[0], "camera_y_m": view.pose.position[1], "camera_z_m": view.pose.position[2],
         "distance_m": view.distance_m, "elevation_deg": view.elevation_deg, "azimuth_deg": view.azimuth_deg,
@@ -222,9 +246,9 @@ def render_shard(shard: FrameShard, task_name: str, params: RenderParams, physic
         row, view = render_frame(task_name, episode, objects, physics, params, plane, seed)
         rows.append(row)
         views.append(view)
-    table = pa.Table.from_pylist(rows, schema=FRAMES_V1.arrow())
+    table = pa.Table.from_pylist(rows, schema=FRAMES_V2.arrow())
     mcap = frames_shard(views, params.intrinsics, provenance, params.point_cloud_stride_px)
-    return parquet_bytes(table, FRAMES_V1, provenance), mcap, table.select(SUMMARY_COLUMNS)
+    return parquet_bytes(table, FRAMES_V2, provenance), mcap, table.select(SUMMARY_COLUMNS)
 
 
 def _shards(episodes: pa.Table, objects: pa.Table, size: int) -> list[FrameShard]:

@@ -45,6 +45,7 @@ class ModelVariant(Section):
     model: str = Field(description="registered model name (outcome list)")
     channels: tuple[Channel, ...] = Field(SOBEL_INPUT, description="input channels, a subset of the task's preprocessed ones")
     model_kwargs: dict[str, Any] = Field({}, description="keyword arguments of the model builder")
+    epochs: int | None = Field(None, ge=1, le=1000, description="train.epochs for this model (default: train.epochs)")
 
 
 class TrainParams(Section):
@@ -56,7 +57,8 @@ class TrainParams(Section):
         description="task -> registered model name",
     )
     model_kwargs: dict[str, dict[str, Any]] = Field({}, description="task -> keyword arguments of the model builder")
-    channels: tuple[Channel, ...] = Field(SOBEL_INPUT, description="input channels of every task's own model")
+    channels: tuple[Channel, ...] = Field(SOBEL_INPUT, description="input channels of every task's own model ...")
+    task_channels: dict[str, tuple[Channel, ...]] = Field({}, description="... or, per task, these")
     variants: dict[str, ModelVariant] = Field({}, description="name -> another model of a task (models/<task>/variants/<name>/)")
     epochs: int = Field(12, ge=1, le=1000)
     batch_size: int = Field(64, ge=1, le=4096)
@@ -103,6 +105,7 @@ class ModelRun:
     model_kwargs: dict[str, Any]
     out_dir: Path
     variant: str | None = None
+    epochs: int | None = None  # None: train.epochs
 
 
 def model_run(ctx: StageContext) -> ModelRun:
@@ -111,8 +114,8 @@ def model_run(ctx: StageContext) -> ModelRun:
 
     params: TrainParams = ctx.params.train
     if ctx.variant is None:
-        return ModelRun(chosen_model(params, ctx.task), tuple(params.channels), params.model_kwargs.get(ctx.task, {}),
-                        ctx.paths.models_dir)
+        channels = tuple(params.task_channels.get(ctx.task, params.channels))
+        return ModelRun(chosen_model(params, ctx.task), channels, params.model_kwargs.get(ctx.task, {}), ctx.paths.models_dir)
     variant = params.variants.get(ctx.variant)
     if variant is None:
         known = ", ".join(sorted(params.variants)) or "none"
@@ -121,7 +124,7 @@ def model_run(ctx: StageContext) -> ModelRun:
         raise ConfigError(f"--variant {ctx.variant!r} is a model of task {variant.task!r}, not {ctx.task!r}")
     MODELS.get(variant.model)  # an unknown model name fails here, naming the registered ones
     return ModelRun(variant.model, tuple(variant.channels), variant.model_kwargs,
-                    ctx.paths.variant_dir(ctx.variant), ctx.variant)
+                    ctx.paths.variant_dir(ctx.variant), ctx.variant, variant.epochs)
 
 
 def run(ctx: StageContext) -> dict[str, Any]:
@@ -150,7 +153,7 @@ def run(ctx: StageContext) -> dict[str, Any]:
     kwargs = spec_of_run.model_kwargs
     model = create_model(name, num_classes=len(data.classes), input_spec=spec, **kwargs)
     precision = params.precision if params.precision != "auto" else ("bf16" if native_bf16(device) else "fp32")
-    config = TrainConfig(params.epochs, params.batch_size, params.learning_rate, params.weight_decay, params.patience,
+    config = TrainConfig(spec_of_run.epochs or params.epochs, params.batch_size, params.learning_rate, params.weight_decay, params.patience,
                          params.seed, device, params.class_weighting, params.flip_augment, precision)
     result = fit(model, (data.x[~val], data.y[~val]), (data.x[val], data.y[val]), config, ctx.console)
     out = spec_of_run.out_dir

@@ -17,10 +17,14 @@ is first brought to the B-bit range, then mapped to ``(value - h) / h``, in [-1,
 
 - Gx, Gy: value = h + G / 8 (|G| <= 4 M, so value stays within [0, 2h]; 0 gradient -> 0.0);
 - magnitude: value = sqrt(Gx^2 + Gy^2) / (4 sqrt 2), in [0, M] (0 gradient -> -1.0);
-- depth: value = I_m itself (table height -> -1.0).
+- depth: value = I_m itself (table height -> -1.0);
+- change: value = h + (I_m - I_before) / 2, with I_before the bitmap of the same view just
+  before the release (normalised: (I_m - I_before) / M; no change -> 0.0). What the
+  placement changed: the released object, and whatever it pushed.
 
-A model's input is three of these: ``gx, gy, magnitude`` by default, or ``gx, gy, depth``
-for the raw-depth variant of the thesis's stacking task (A3). The variant transferred
+A model's input is some of these: ``gx, gy, magnitude`` by default (SPEC A6), ``gx, gy,
+depth`` for the raw-depth variant of the thesis's stacking task (A3), and ``change`` for
+the YCB tasks, whose camera also saw the scene before the placement. The variant transferred
 worse to real images because it loses the invariance of gradients to systematic depth
 offsets, so Sobel magnitude is the default.
 """
@@ -35,8 +39,9 @@ import numpy as np
 
 from pipeline.errors import InputError
 
-Channel = Literal["gx", "gy", "magnitude", "depth"]
-CHANNELS: tuple[str, ...] = ("gx", "gy", "magnitude", "depth")  # every channel this module computes
+Channel = Literal["gx", "gy", "magnitude", "depth", "change"]
+CHANNELS: tuple[str, ...] = ("gx", "gy", "magnitude", "depth", "change")  # every channel this module computes
+NEEDS_BEFORE = "change"  # the channel that needs the bitmap from before the release
 SOBEL_INPUT: tuple[str, ...] = ("gx", "gy", "magnitude")  # SPEC A6's input, the default
 RAW_DEPTH_INPUT: tuple[str, ...] = ("gx", "gy", "depth")  # SPEC A6's stacking variant
 
@@ -56,7 +61,8 @@ def sobel(bitmap: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return gx, gy
 
 
-def network_channels(bitmap: np.ndarray, bit_depth: int, channels: tuple[str, ...] = SOBEL_INPUT) -> np.ndarray:
+def network_channels(bitmap: np.ndarray, bit_depth: int, channels: tuple[str, ...] = SOBEL_INPUT,
+                     before: np.ndarray | None = None) -> np.ndarray:
     """Input channels of a B-bit bitmap, normalised about half the bit depth.
 
     Args:
@@ -64,13 +70,15 @@ def network_channels(bitmap: np.ndarray, bit_depth: int, channels: tuple[str, ..
             :mod:`stages.depth.bitmap`).
         bit_depth: B, in 2 .. 16.
         channels: Names from :data:`CHANNELS`, in the order wanted (default: Gx, Gy, magnitude).
+        before: The bitmap of the same view (same crop) just before the release; needed
+            for ``change`` only.
 
     Returns:
         float32 (len(channels), height, width), each channel in [-1, 1].
 
     Raises:
-        InputError: A bit depth outside 2 .. 16, an unknown or repeated channel, or a
-            bitmap value above 2^B - 1.
+        InputError: A bit depth outside 2 .. 16, an unknown or repeated channel, a bitmap
+            value above 2^B - 1, or ``change`` without a ``before`` bitmap of the same shape.
     """
     if not 2 <= bit_depth <= 16:
         raise InputError(f"bit_depth: expected 2 .. 16, got {bit_depth!r}")
@@ -81,12 +89,19 @@ def network_channels(bitmap: np.ndarray, bit_depth: int, channels: tuple[str, ..
     max_value = (1 << bit_depth) - 1
     if image.size and int(image.max()) > max_value:
         raise InputError(f"bitmap: expected intensities <= 2^{bit_depth} - 1 = {max_value}, got {int(image.max())}")
+    if NEEDS_BEFORE in channels and (before is None or np.shape(before) != image.shape):
+        raise InputError(f"channel {NEEDS_BEFORE!r}: expected the bitmap before the release, of shape {image.shape}, "
+                         f"got {None if before is None else np.shape(before)}")
     half = float(1 << (bit_depth - 1))
     gx, gy = sobel(image)
     out = np.empty((len(channels),) + image.shape, dtype=np.float32)
     for k, name in enumerate(channels):
         if name in ("gx", "gy"):  # (h + G / 8 - h) / h = G / (8 h)
             np.multiply(gx if name == "gx" else gy, np.float32(1.0 / (8.0 * half)), out=out[k])
+            continue
+        if name == NEEDS_BEFORE:
+            np.subtract(image, before, out=out[k], dtype=np.float32)
+            out[k] *= np.float32(1.0 / max_value)
             continue
         if name == "magnitude":
             # numpy, not cv2.magnitude: OpenCV's result differed in the last bit between

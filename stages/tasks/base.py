@@ -75,6 +75,11 @@ class Task:
             checks what the params point at outside themselves (asset files) and raises
             :class:`pipeline.errors.InputError` naming the key, so a bad asset folder is one
             clear error rather than one failure per worker.
+        scene_before_release: ``(object rows) -> object rows``, for a task whose camera also
+            sees the scene just before the placement (the settled clutter or stack): rows
+            whose ``final_*`` pose columns hold each object's pose at the release, the
+            released object out of sight (:func:`stages.tasks.physics.rows_before_release`).
+            ``render`` poses ``final_scene``'s model with them for a second frame.
     """
 
     name: str
@@ -91,6 +96,7 @@ class Task:
     doc: str = ""
     defaults: dict[str, Any] = field(default_factory=dict)
     preflight: Callable[[Section], Any] | None = None
+    scene_before_release: Callable[[list[dict]], list[dict]] | None = None
 
     def default_params(self) -> Section:
         return self.params_model(**self.defaults)

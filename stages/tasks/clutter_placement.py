@@ -58,7 +58,7 @@ from pydantic import Field, field_validator, model_validator
 from pipeline.errors import InputError
 from pipeline.params import FloatRange, IntRange, Section
 from schemas.clutter import (
-    CLUTTER_CLUSTER_FEATURES, CLUTTER_EPISODES_V1, CLUTTER_FEATURE_WORDS, CLUTTER_FEATURES_V1, CLUTTER_OBJECTS_V1,
+    CLUTTER_CLUSTER_FEATURES, CLUTTER_EPISODES_V1, CLUTTER_FEATURE_WORDS, CLUTTER_FEATURES_V1, CLUTTER_OBJECTS_V2,
     CLUTTER_TRAJECTORY,
 )
 from stages.tasks import ycb
@@ -66,7 +66,9 @@ from stages.tasks.base import TASKS, EpisodeResult, SceneBox, Task
 from stages.tasks.clutter_features import clutter_features
 from stages.tasks.container import CONTAINER_PARTS, CONTAINER_RGBA, Container, NominalContainer
 from stages.tasks.cuboid_placement import GROUND_RGBA, sample_container
-from stages.tasks.physics import PhysicsParams, free_joint_addresses, pose_at_rest, settle
+from stages.tasks.physics import (
+    POSE_KEYS, PhysicsParams, free_joint_addresses, pose_at_rest, rows_before_release, settle,
+)
 
 MANIPULAND_RGBA = (0.95, 0.8, 0.1, 1.0)  # the yellow condiment bottle
 CLUTTER_RGBA = (0.6, 0.6, 0.6, 1.0)
@@ -510,8 +512,12 @@ def _tabulate(pool: PoolScene, scene: ClutterScene, episode: int, ks: list[int],
     }
     touches = _touches(pool, ks) if valid else [None] * len(ks)
     lifts = np.concatenate([[0.0], clutter_lift])
+    # The scene a camera sees just before the placement: the clutter at the bottle's release.
+    before = np.full((len(ks), 7), math.nan)
+    if final is not None:
+        before[1:] = clutter.poses[-1]
     object_rows = [
-        _object_row(pool, scene, episode, i, k, drop_z[i], lifts[i], touches[i], valid)
+        _object_row(pool, scene, episode, i, k, drop_z[i], lifts[i], touches[i], valid, before[i])
         for i, k in enumerate(ks)
     ]
     frame = f"e{episode}"
@@ -526,7 +532,7 @@ def _tabulate(pool: PoolScene, scene: ClutterScene, episode: int, ks: list[int],
 
 
 def _object_row(pool: PoolScene, scene: ClutterScene, episode: int, i: int, k: int, drop_z: float, lift: float,
-                touch: dict | None, valid: bool) -> dict:
+                touch: dict | None, valid: bool, before: np.ndarray) -> dict:
     asset = pool.shapes[k].asset
     a, v = pool.qpos_adr[k], pool.qvel_adr[k]
     final = pool.data.qpos[a : a + 7] if valid else np.full(7, math.nan)
@@ -539,7 +545,8 @@ def _object_row(pool: PoolScene, scene: ClutterScene, episode: int, i: int, k: i
         "drop_offset_x_m": scene.offsets[i, 0], "drop_offset_y_m": scene.offsets[i, 1], "drop_z_m": drop_z,
         "drop_roll_rad": scene.euler[i, 0], "drop_pitch_rad": scene.euler[i, 1], "drop_yaw_rad": scene.euler[i, 2],
         "rectified_lift_m": lift,
-        **{f"final_{key}": float(value) for key, value in zip(("x_m", "y_m", "z_m", "qw", "qx", "qy", "qz"), final)},
+        **{f"before_{key}": float(value) for key, value in zip(POSE_KEYS, before)},
+        **{f"final_{key}": float(value) for key, value in zip(POSE_KEYS, final)},
         "final_speed_m_s": float(np.linalg.norm(pool.data.qvel[v : v + 3])) if valid else math.nan,
         "final_angular_speed_rad_s": float(np.linalg.norm(pool.data.qvel[v + 3 : v + 6])) if valid else math.nan,
         "container_contacts": len(touch["container"]), "object_contacts": len(touch["objects"]),
@@ -620,8 +627,10 @@ def final_scene(episode: dict, objects: list[dict], physics: PhysicsParams) -> t
 
 TASKS.add("clutter_placement", Task(
     name="clutter_placement", params_model=ClutterPlacementParams, episode_schema=CLUTTER_EPISODES_V1,
-    object_schema=CLUTTER_OBJECTS_V1, trajectory_profile=CLUTTER_TRAJECTORY, features_schema=CLUTTER_FEATURES_V1,
+    object_schema=CLUTTER_OBJECTS_V2, trajectory_profile=CLUTTER_TRAJECTORY, features_schema=CLUTTER_FEATURES_V1,
     simulate_episode=simulate_clutter_episode, extract_features=clutter_features, final_scene=final_scene,
     mode_features=CLUTTER_CLUSTER_FEATURES, feature_words=CLUTTER_FEATURE_WORDS,
     doc="a mustard bottle released into a bin holding 2 to 5 YCB objects (SPEC A2)", preflight=scene_shapes,
+    # The camera also sees the bin before the placement: the clutter settled, the bottle not yet there.
+    scene_before_release=functools.partial(rows_before_release, prefix="before", released_role="manipuland"),
 ))

@@ -144,6 +144,30 @@ def body_contacts(model: mujoco.MjModel, data: mujoco.MjData) -> list[tuple[int,
 FINAL_POSE_COLUMNS = ("final_x_m", "final_y_m", "final_z_m", "final_qw", "final_qx", "final_qy", "final_qz")
 
 
+POSE_KEYS = ("x_m", "y_m", "z_m", "qw", "qx", "qy", "qz")  # a free joint's position and wxyz quaternion
+HIDDEN_POSITION_M = (0.0, 0.0, -50.0)  # under the ground plane: no camera ray reaches a body here
+
+
+def rows_before_release(objects: list[dict], prefix: str, released_role: str) -> list[dict]:
+    """The object rows posed as just before the release, for :func:`pose_at_rest`.
+
+    Each row's ``final_*`` columns are replaced by its ``<prefix>_*`` columns (the pose
+    when the released object let go, world frame), and the objects whose ``role`` is
+    ``released_role`` are moved under the ground, out of sight, as they were not yet in the
+    scene. Raises ``ValueError`` when a pose is missing (NaN): the episode never got there.
+    """
+    rows = []
+    for row in objects:
+        if row["role"] == released_role:
+            pose = (*HIDDEN_POSITION_M, 1.0, 0.0, 0.0, 0.0)
+        else:
+            pose = tuple(row[f"{prefix}_{k}"] for k in POSE_KEYS)
+            if not np.all(np.isfinite(pose)):
+                raise ValueError(f"episode {row['episode']} object {row['object']}: no {prefix}_* pose")
+        rows.append({**row, **dict(zip(FINAL_POSE_COLUMNS, pose))})
+    return rows
+
+
 def pose_at_rest(model: mujoco.MjModel, data: mujoco.MjData, objects: list[dict]) -> None:
     """Put body ``o<i>`` at object row ``i``'s final pose (world frame) and run ``mj_forward``.
 

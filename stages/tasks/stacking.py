@@ -55,7 +55,9 @@ from schemas.stacking import (
     STACK_FEATURES_V1, STACK_OBJECTS_V1, STACK_OVERLAP, STACK_TRAJECTORY_V1,
 )
 from stages.tasks.base import TASKS, EpisodeResult, SceneBox, Task
-from stages.tasks.physics import PhysicsParams, body_contacts, free_joint_addresses, pose_at_rest, settle
+from stages.tasks.physics import (
+    PhysicsParams, body_contacts, free_joint_addresses, pose_at_rest, rows_before_release, settle,
+)
 from stages.tasks.stacking_features import stacking_features
 from stages.tasks.stacking_geometry import FACES, body_pose, box_rotation, face_half, half_height, rest_axis_of, rot_z, quat_matrix
 from stages.tasks.ycb import ASSETS_DIR_DOC, DEFAULT_ASSETS_DIR, YcbAsset, add_box_body, load_asset, resolve_assets_dir
@@ -601,4 +603,6 @@ TASKS.add("stacking", Task(
     mode_features=STACK_CLUSTER_FEATURES, feature_words=STACK_FEATURE_WORDS,
     doc="1 to 4 YCB boxes stacked and settled, one more released just above the top (SPEC A3)",
     preflight=stacking_assets,
+    # The camera also sees the settled stack before the placement (the placed box not yet there).
+    scene_before_release=functools.partial(rows_before_release, prefix="initial", released_role="placed"),
 ))

@@ -18,7 +18,7 @@ from pipeline.provenance import Provenance
 from pipeline.runner import RunnerOptions
 from pipeline.stage import StageContext
 from schemas.depth import (
-    CLASS_IGNORE, CLASSES_V1, FLAG_CAMERA_INSIDE, FLAG_OK, FLAG_SEES_NOTHING, FRAMES_MCAP_V1, FRAMES_V1,
+    CLASS_IGNORE, CLASSES_V1, FLAG_CAMERA_INSIDE, FLAG_OK, FLAG_SEES_NOTHING, FRAMES_MCAP_V1, FRAMES_V2,
     MASK_CONTAINER, MASK_GROUND, PREPROCESSED_V1,
 )
 from stages.config import load_project_params
@@ -67,7 +67,7 @@ def rendered(episodes, tmp_path_factory) -> Path:
 
 def frames(root: Path) -> list[dict]:
     files = sorted((root / "datasets" / TASK / "depth").glob("frames-*.parquet"))
-    return [row for f in files for row in read_parquet(f, FRAMES_V1).to_pylist()]
+    return [row for f in files for row in read_parquet(f, FRAMES_V2).to_pylist()]
 
 
 def test_render_writes_depth_masks_and_cameras(rendered):

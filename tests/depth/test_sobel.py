@@ -64,10 +64,25 @@ def test_raw_depth_variant_replaces_the_magnitude():
 
 def test_any_subset_of_channels_in_the_order_asked():
     image = ramp(1, 2)
-    every = network_channels(image, 8, CHANNELS)
-    assert every.shape == (4, 32, 40)
+    every = network_channels(image, 8, CHANNELS, before=image)
+    assert every.shape == (5, 32, 40)
     picked = network_channels(image, 8, ("depth", "gx"))
     assert np.array_equal(picked[0], every[3]) and np.array_equal(picked[1], every[0])
+
+
+def test_change_is_the_height_change_since_the_frame_before():
+    before = ramp(1, 2)
+    after = before.copy()
+    after[10:14, 5:9] += 51  # an object 51 levels high appeared there
+    change = network_channels(after, 8, ("change",), before=before)[0]
+    assert np.allclose(change[10:14, 5:9], 51 / 255) and np.count_nonzero(change) == 16
+    assert np.all(network_channels(before, 8, ("change",), before=before) == 0)  # nothing changed: 0
+    removed = network_channels(before, 8, ("change",), before=after)[0]
+    assert np.allclose(removed[10:14, 5:9], -51 / 255)
+    with pytest.raises(InputError, match="channel 'change': expected the bitmap before the release"):
+        network_channels(after, 8, ("gx", "change"))
+    with pytest.raises(InputError, match="of shape"):
+        network_channels(after, 8, ("change",), before=before[:4])
 
 
 def test_bad_inputs():
