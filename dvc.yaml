@@ -178,6 +178,7 @@ stages:
         - train.channels
         - train.task_channels
         - train.epochs
+        - train.task_epochs
         - train.batch_size
         - train.learning_rate
         - train.weight_decay
@@ -238,6 +239,7 @@ stages:
       params:
         - train.variants.${key}
         - train.epochs
+        - train.task_epochs
         - train.batch_size
         - train.learning_rate
         - train.weight_decay

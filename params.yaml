@@ -245,11 +245,14 @@ train:                       # outcome models (stages/models: outcome list shows
     clutter_placement: [gx, gy, magnitude, change]
     stacking: [gx, gy, magnitude, change]
   variants:                  # more models of a task, trained and scored alike: models/<task>/variants/<name>/
-    # the thesis's classifier; 14x the small CNN's compute, so fewer epochs on a CPU
-    clutter_placement_resnet18: {task: clutter_placement, model: resnet18_depth, channels: [gx, gy, magnitude, change], epochs: 6}
-    stacking_resnet18: {task: stacking, model: resnet18_depth, channels: [gx, gy, magnitude, change], epochs: 6}
+    # the thesis's classifier family (resnet18_depth, the full ResNet-18, trains 15x slower on a CPU)
+    clutter_placement_resnet: {task: clutter_placement, model: resnet_slim, channels: [gx, gy, magnitude, change]}
+    stacking_resnet: {task: stacking, model: resnet_slim, channels: [gx, gy, magnitude, change]}
     stacking_raw_depth: {task: stacking, model: cnn_small, channels: [gx, gy, depth, change]}   # SPEC A6's variant
   epochs: 12
+  task_epochs:               # task -> epochs instead: the YCB tasks' models still improve after 12
+    clutter_placement: 20
+    stacking: 20
   batch_size: 64
   learning_rate: 0.002
   weight_decay: 0.0001

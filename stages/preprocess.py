@@ -36,7 +36,7 @@ import cv2
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
-from pydantic import Field, model_validator
+from pydantic import Field, ValidationError, field_validator, model_validator
 
 from pipeline.artefacts import check_schema, read_parquet, read_provenance, staged_dir, write_parquet
 from pipeline.errors import ConfigError, SchemaError
@@ -66,6 +66,8 @@ class PreprocessParams(Section):
     channels: tuple[Channel, ...] = Field(SOBEL_INPUT, description="input channels of every task (stages/depth/sobel.py)")
     task_channels: dict[str, tuple[Channel, ...]] = Field(
         {}, description="task -> its channels instead (a raw-depth model variant needs 'depth')")
+    task_bitmap: dict[str, dict[str, Any]] = Field(
+        {}, description="task -> the bitmap keys that differ for it (e.g. a wider crop_margin)")
 
     @model_validator(mode="after")
     def _distinct(self) -> "PreprocessParams":
@@ -73,6 +75,21 @@ class PreprocessParams(Section):
             if not names or len(set(names)) != len(names):
                 raise ValueError(f"{key}: expected distinct channel names from {list(CHANNELS)}, got {list(names)}")
         return self
+
+    @field_validator("task_bitmap")
+    @classmethod
+    def _bitmap_keys(cls, value: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+        for task, keys in value.items():
+            try:
+                BitmapParams(**{**BitmapParams().model_dump(), **keys})
+            except ValidationError as error:
+                problems = "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in error.errors())
+                raise ValueError(f"{task}: {problems}") from None
+        return value
+
+    def bitmap_of(self, task: str) -> BitmapParams:
+        """The bitmap and crop parameters of ``task``: ``bitmap`` with its ``task_bitmap`` keys."""
+        return BitmapParams(**{**self.bitmap.model_dump(), **self.task_bitmap.get(task, {})})
 
     def channels_of(self, task: str) -> tuple[str, ...]:
         """The channels ``task``'s preprocessed inputs hold, in order."""
@@ -124,7 +141,7 @@ def placement_modes(paths, task) -> tuple[dict[tuple[int, int], str], list[str],
 
 
 def preprocess_frame(frame: dict, depth_mm: np.ndarray, mask: np.ndarray, lut: np.ndarray,
-                     params: PreprocessParams, channels: tuple[str, ...] = SOBEL_INPUT,
+                     bitmap: BitmapParams, channels: tuple[str, ...] = SOBEL_INPUT,
                      before_mm: np.ndarray | None = None) -> dict:
     """Inputs and targets of one ``ok`` frame.
 
@@ -133,7 +150,7 @@ def preprocess_frame(frame: dict, depth_mm: np.ndarray, mask: np.ndarray, lut: n
         depth_mm: Its (height, width) uint16 depth in millimetres, 0 = none.
         mask: Its (height, width) uint8 instance mask.
         lut: (256,) uint8 instance id -> class index of this episode.
-        params: The bitmap parameters.
+        bitmap: The bitmap and crop parameters of the frame's task.
         channels: The input channels to compute (:data:`stages.depth.sobel.CHANNELS`).
         before_mm: The frame's depth just before the release (same layout as ``depth_mm``),
             for the ``change`` channel.
@@ -141,7 +158,6 @@ def preprocess_frame(frame: dict, depth_mm: np.ndarray, mask: np.ndarray, lut: n
     Returns:
         The columns of :data:`PREPROCESSED_V1` except the image-level target.
     """
-    bitmap = params.bitmap
     crop = crop_around((frame["container_u_min_px"], frame["container_v_min_px"],
                         frame["container_u_max_px"], frame["container_v_max_px"]), bitmap)
     world_to_camera = np.asarray(frame["world_to_camera"], dtype=np.float64).reshape(4, 4)
@@ -199,7 +215,7 @@ def _images(column: pa.ChunkedArray, dtype: str, shape: tuple[int, int], nullabl
     return images
 
 
-def preprocess_shard(shard: DepthShard, params: PreprocessParams, channels: tuple[str, ...],
+def preprocess_shard(shard: DepthShard, bitmap: BitmapParams, channels: tuple[str, ...],
                      class_names: tuple[str, ...], provenance: Provenance) -> tuple[bytes, dict[str, Any]]:
     """Preprocess one frames file on a worker: its Parquet bytes and its counts."""
     worker_setup()  # one OpenCV thread; malloc fit for image-sized arrays
@@ -218,7 +234,7 @@ def preprocess_shard(shard: DepthShard, params: PreprocessParams, channels: tupl
         if frame["flag"] != FLAG_OK:
             continue
         object_classes = classes.get(frame["episode"], ())
-        record = preprocess_frame(frame, depth_mm, mask, _lut(object_classes), params, channels, before_mm)
+        record = preprocess_frame(frame, depth_mm, mask, _lut(object_classes), bitmap, channels, before_mm)
         # The image has a class when exactly one of its objects is judged: the cuboid in
         # cuboid_placement_single, the released object among unjudged clutter or a stack.
         judged = [c for c in object_classes if c != CLASS_IGNORE]
@@ -269,7 +285,8 @@ def preprocess_from(ctx: StageContext, depth_dir: Path, out_dir: Path) -> dict[s
     inputs.update({depth_dir / s.name: hashlib.sha256(s.data).hexdigest() for s in shards})
     provenance = Provenance(schema="", schema_version=0, stage=STAGE, params_hash=params_hash(params),
                             inputs={str(p.relative_to(ctx.root)): d for p, d in inputs.items()})
-    work = functools.partial(preprocess_shard, params=params, channels=channels, class_names=class_names,
+    bitmap = params.bitmap_of(ctx.task)
+    work = functools.partial(preprocess_shard, bitmap=bitmap, channels=channels, class_names=class_names,
                              provenance=provenance)
     flags: Counter = Counter()
     images = labelled = 0
@@ -295,7 +312,7 @@ def preprocess_from(ctx: StageContext, depth_dir: Path, out_dir: Path) -> dict[s
         "classes": len(class_names),
         "targets from": source,
         "valid-pixel share in the crops": round(float(np.mean(valid)), 4) if valid else 0.0,
-        "input": f"{len(channels)} x {params.bitmap.output_px[0]} x {params.bitmap.output_px[1]} float32 "
+        "input": f"{len(channels)} x {bitmap.output_px[0]} x {bitmap.output_px[1]} float32 "
                  f"({','.join(channels)})",
         "written to": str(out_dir),
     }

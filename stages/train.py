@@ -20,7 +20,7 @@ from __future__ import annotations
 import csv
 import os
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pathlib import Path
 
@@ -61,6 +61,8 @@ class TrainParams(Section):
     task_channels: dict[str, tuple[Channel, ...]] = Field({}, description="... or, per task, these")
     variants: dict[str, ModelVariant] = Field({}, description="name -> another model of a task (models/<task>/variants/<name>/)")
     epochs: int = Field(12, ge=1, le=1000)
+    task_epochs: dict[str, Annotated[int, Field(ge=1, le=1000)]] = Field(
+        {}, description="task -> epochs of its models instead (its variants too, unless they set their own)")
     batch_size: int = Field(64, ge=1, le=4096)
     learning_rate: float = Field(2e-3, gt=0.0, le=1.0)
     weight_decay: float = Field(1e-4, ge=0.0, le=1.0)
@@ -115,7 +117,8 @@ def model_run(ctx: StageContext) -> ModelRun:
     params: TrainParams = ctx.params.train
     if ctx.variant is None:
         channels = tuple(params.task_channels.get(ctx.task, params.channels))
-        return ModelRun(chosen_model(params, ctx.task), channels, params.model_kwargs.get(ctx.task, {}), ctx.paths.models_dir)
+        return ModelRun(chosen_model(params, ctx.task), channels, params.model_kwargs.get(ctx.task, {}), ctx.paths.models_dir,
+                        epochs=params.task_epochs.get(ctx.task))
     variant = params.variants.get(ctx.variant)
     if variant is None:
         known = ", ".join(sorted(params.variants)) or "none"
@@ -124,7 +127,7 @@ def model_run(ctx: StageContext) -> ModelRun:
         raise ConfigError(f"--variant {ctx.variant!r} is a model of task {variant.task!r}, not {ctx.task!r}")
     MODELS.get(variant.model)  # an unknown model name fails here, naming the registered ones
     return ModelRun(variant.model, tuple(variant.channels), variant.model_kwargs,
-                    ctx.paths.variant_dir(ctx.variant), ctx.variant, variant.epochs)
+                    ctx.paths.variant_dir(ctx.variant), ctx.variant, variant.epochs or params.task_epochs.get(ctx.task))
 
 
 def run(ctx: StageContext) -> dict[str, Any]:
@@ -166,7 +169,8 @@ def run(ctx: StageContext) -> dict[str, Any]:
         precision=precision,
         images={"train": int((~val).sum()), "validation": int(val.sum())},
         # what outcome predict needs to turn a raw depth image into this model's input
-        preprocess=ctx.params.preprocess.model_dump(mode="json"),
+        preprocess={**ctx.params.preprocess.model_dump(mode="json"),  # with this task's own bitmap and crop
+                    "bitmap": ctx.params.preprocess.bitmap_of(ctx.task).model_dump(mode="json")},
         plane_removal=ctx.params.render.plane_params(ctx.task).model_dump(mode="json"),
         intrinsics=ctx.params.render.intrinsics.model_dump(mode="json"),
     )

@@ -56,6 +56,9 @@ def test_dvc_repro_builds_the_pipeline_from_params(tmp_path):
     assert pq.read_table(paths.features).num_rows == pq.read_table(paths.objects_table).num_rows
     assert (paths.modes_dir / "modes.json").exists() and (paths.modes_dir / "actions.json").exists()
     assert (tmp_path / "datasets" / "bandit" / "mobility.png").exists()
+    for variant in params["train"]["variants"]:  # every model variant trained and scored beside its task's model
+        task = params["train"]["variants"][variant]["task"]
+        assert (TaskPaths(tmp_path, task).variant_dir(variant) / "metrics.json").exists(), variant
     again = _dvc(tmp_path, "repro")
     assert again.returncode == 0 and "didn't change" in again.stdout
     # A parameter change re-runs exactly the stages that depend on it.

@@ -145,6 +145,17 @@ def test_raw_depth_channel_for_the_variant(rendered, tmp_path):
     assert x[3].min() >= -1.0 and x[3].max() > -0.9  # heights, not gradients
 
 
+def test_a_task_can_have_a_crop_of_its_own(rendered, tmp_path):
+    wide = copy_of(rendered, tmp_path / "wide")
+    result = summary(wide, "preprocess", f"preprocess.task_bitmap={{{TASK}: {{crop_margin: 0.5, output_px: [64, 64]}}}}")
+    assert "3 x 64 x 64 float32" in result["input"]
+    default = copy_of(rendered, tmp_path / "default")
+    summary(default, "preprocess")
+    widths = [[r["crop_width_px"] for r in pq.read_table(root / "datasets" / TASK / "preprocessed" / "shard-00000.parquet").to_pylist()]
+              for root in (wide, default)]
+    assert np.allclose(np.divide(*widths), (1 + 2 * 0.5) / (1 + 2 * 0.15), rtol=0.02)  # the side: 1 + 2 margins
+
+
 def test_mode_targets_come_from_modes_parquet(rendered, tmp_path):
     import pyarrow as pa
 
