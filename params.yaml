@@ -245,9 +245,10 @@ train:                       # outcome models (stages/models: outcome list shows
     clutter_placement: [gx, gy, magnitude, change]
     stacking: [gx, gy, magnitude, change]
   variants:                  # more models of a task, trained and scored alike: models/<task>/variants/<name>/
-    # the thesis's classifier family (resnet18_depth, the full ResNet-18, trains 15x slower on a CPU)
-    clutter_placement_resnet: {task: clutter_placement, model: resnet_slim, channels: [gx, gy, magnitude, change]}
-    stacking_resnet: {task: stacking, model: resnet_slim, channels: [gx, gy, magnitude, change]}
+    # the thesis's classifier family, on fewer epochs for the time budget (resnet18_depth, the
+    # full ResNet-18, trains 3.5x slower than resnet_slim and 15x slower than cnn_small on a CPU)
+    clutter_placement_resnet: {task: clutter_placement, model: resnet_slim, channels: [gx, gy, magnitude, change], epochs: 6}
+    stacking_resnet: {task: stacking, model: resnet_slim, channels: [gx, gy, magnitude, change], epochs: 6}
     stacking_raw_depth: {task: stacking, model: cnn_small, channels: [gx, gy, depth, change]}   # SPEC A6's variant
   epochs: 12
   task_epochs:               # task -> epochs instead: the YCB tasks' models still improve after 12
