@@ -257,7 +257,7 @@ train:                       # outcome models (stages/models: outcome list shows
   batch_size: 64
   learning_rate: 0.002
   weight_decay: 0.0001
-  patience: 3                # epochs without a better validation loss before stopping
+  patience: 5                # epochs without a better validation loss before stopping (one-cycle: the best come late)
   validation_share: 0.05     # SPEC A7: 95 % train / 5 % validation, by episode
   split_seed: 0
   seed: 0

@@ -66,7 +66,7 @@ class TrainParams(Section):
     batch_size: int = Field(64, ge=1, le=4096)
     learning_rate: float = Field(2e-3, gt=0.0, le=1.0)
     weight_decay: float = Field(1e-4, ge=0.0, le=1.0)
-    patience: int = Field(3, ge=1, le=1000, description="epochs without a better validation loss before stopping")
+    patience: int = Field(5, ge=1, le=1000, description="epochs without a better validation loss before stopping")
     validation_share: float = Field(0.05, gt=0.0, lt=1.0, description="share of episodes held out (SPEC A7: 5 %)")
     split_seed: int = Field(0, ge=0)
     seed: int = Field(0, ge=0, description="seed of initialisation, shuffling and augmentation")
