@@ -20,9 +20,8 @@ from __future__ import annotations
 import csv
 import os
 from dataclasses import dataclass
-from typing import Annotated, Any, Literal
-
 from pathlib import Path
+from typing import Annotated, Any, Literal
 
 from pydantic import Field
 
