@@ -1,7 +1,7 @@
 """Stage ``render``: a synthetic Kinect v1 depth frame of every episode's final scene (SPEC A5).
 
 For each episode of ``datasets/<task>/episodes/`` that ended ``ok``: rebuild the scene at
-rest (``Task.final_scene``), sample a viewpoint looking at the container
+rest (``Task.render_scene`` where a task has one, else ``Task.final_scene``), sample a viewpoint looking at the container
 (:mod:`stages.depth.viewpoint`, from ``episode_rng(seed, task + ".camera", episode)``), ray
 cast the ideal depth and the instance mask (:mod:`stages.depth.raycast`), apply the
 Kinect model (:func:`stages.depth.kinect.simulate_kinect`, from its own generator
@@ -53,6 +53,7 @@ from stages.depth.raycast import geom_labels, raycast
 from stages.depth.viewpoint import ViewpointParams, Viewpoint, geom_containing, sample_viewpoint
 from stages.depth_mcap import FrameView, frames_shard, parquet_bytes, worker_setup
 from stages.tasks import TASKS
+from stages.tasks.base import RenderScene, Task
 from stages.tasks.physics import pose_at_rest
 
 STAGE = "render"
@@ -149,15 +150,23 @@ def millimetres(depth_m: np.ndarray) -> np.ndarray:
     return mm.astype(np.uint16)
 
 
-def before_release_depth(task, model, data, objects, view, params: RenderParams, plane: PlaneRemovalParams,
+def scene_for_render(task: Task, episode: dict, objects: list[dict], physics: Any) -> RenderScene:
+    """The task's ``render_scene`` where it has one, else its ``final_scene`` (compiled anew)."""
+    if task.render_scene is not None:
+        return task.render_scene(episode, objects, physics)
+    model, data = task.final_scene(episode, objects, physics)
+    return RenderScene(model, data, geom_labels(model), functools.partial(pose_at_rest, model, data))
+
+
+def before_release_depth(task, scene: RenderScene, objects, view, params: RenderParams, plane: PlaneRemovalParams,
                          rng: np.random.Generator) -> np.ndarray:
     """Depth (m, NaN = none) of the same view just before the release: the settled scene the
     camera saw before the placement, with its own sensor noise (``rng``), and the ground
-    plane removed as in the frame after. Leaves ``data`` posed as before the release.
+    plane removed as in the frame after. Leaves ``scene`` posed as before the release.
     """
-    pose_at_rest(model, data, task.scene_before_release(list(objects)))
-    labels = geom_labels(model)
-    cast = raycast(model, data, view.pose, params.intrinsics, params.max_depth_m, params.raycast_step_px, labels)
+    scene.pose(task.scene_before_release(list(objects)))
+    cast = raycast(scene.model, scene.data, view.pose, params.intrinsics, params.max_depth_m, params.raycast_step_px,
+                   scene.labels)
     measured = simulate_kinect(cast.depth_m, params.intrinsics, params.kinect, rng)
     return remove_ground_plane(measured, params.intrinsics, plane).depth_m
 
@@ -186,7 +195,7 @@ def render_frame(task_name: str, episode: dict, objects: tuple, physics: Any, pa
     intr = params.intrinsics
     index = int(episode["episode"])
     task = TASKS.get(task_name)
-    model, data = task.final_scene(episode, list(objects), physics)
+    scene = scene_for_render(task, episode, list(objects), physics)
     centre = np.array([episode["container_x_m"], episode["container_y_m"],
                        episode["container_floor_z_m"] + episode["container_height_m"] / 2])
     stream = task_name if params.seed == 0 else f"{task_name}.{params.seed}"
@@ -195,11 +204,11 @@ def render_frame(task_name: str, episode: dict, objects: tuple, physics: Any, pa
     depth = np.full(intr.shape, np.nan, dtype=np.float32)
     mask = np.zeros(intr.shape, dtype=np.uint8)
     fitted, removed = None, 0.0
-    if geom_containing(model, data, view.pose.position) is not None:
+    if geom_containing(scene.model, scene.data, view.pose.position) is not None:
         flag = FLAG_CAMERA_INSIDE
     else:
-        labels = geom_labels(model)
-        cast = raycast(model, data, view.pose, intr, params.max_depth_m, params.raycast_step_px, labels)
+        labels = scene.labels
+        cast = raycast(scene.model, scene.data, view.pose, intr, params.max_depth_m, params.raycast_step_px, labels)
         mask = cast.mask
         measured = simulate_kinect(cast.depth_m, intr, params.kinect, episode_rng(seed, f"{stream}.kinect", index))
         if np.count_nonzero(np.isfinite(measured)) < params.min_valid_pixels:
@@ -212,7 +221,7 @@ def render_frame(task_name: str, episode: dict, objects: tuple, physics: Any, pa
             flag = FLAG_NO_CONTAINER if missed else FLAG_OK
     before_mm = None
     if task.scene_before_release is not None and flag != FLAG_CAMERA_INSIDE:
-        before_mm = millimetres(before_release_depth(task, model, data, objects, view, params, plane,
+        before_mm = millimetres(before_release_depth(task, scene, objects, view, params, plane,
                                                      episode_rng(seed, f"{stream}.kinect.before", index)))
     depth_mm = millimetres(depth)
     true_normal = view.pose.rotation[2]  # world up in the camera frame: the third row of R

@@ -146,6 +146,35 @@ def test_final_scene_rebuilds_the_rest_pose_with_renderable_names(box_primitives
         assert math.isclose(model.body_mass[model.body(f"o{i}").id], row["mass_kg"], rel_tol=1e-9)
 
 
+def test_render_scene_casts_the_same_frames_as_final_scene():
+    """The pooled models of render_scene give final_scene's depth and mask, after the release and before it."""
+    from stages.depth.camera import Intrinsics
+    from stages.depth.raycast import raycast
+    from stages.depth.viewpoint import ViewpointParams, sample_viewpoint
+    from stages.tasks.clutter_render import render_scene
+    from stages.tasks.physics import pose_at_rest
+
+    p = _params()
+    intrinsics = Intrinsics(width=160, height=120, fx=145.0, fy=145.0)
+    results = [cp.simulate_clutter_episode(p, PHYSICS, i, episode_rng(0, TASK, i)) for i in range(6)]
+    results += results[:2]  # the same kinds again: a cached model, reset and reposed
+    for result in results:
+        episode, objects = result.episode, result.objects
+        centre = np.array([episode["container_x_m"], episode["container_y_m"], episode["container_height_m"] / 2])
+        view = sample_viewpoint(ViewpointParams(), centre, episode["container_yaw_rad"], episode_rng(1, "view", episode["episode"]))
+        model, data = cp.final_scene(episode, objects, PHYSICS)
+        scene = render_scene(episode, objects, PHYSICS)
+        before = TASKS.get(TASK).scene_before_release(objects)
+        for rows in (objects, before):
+            pose_at_rest(model, data, rows)
+            scene.pose(rows)
+            expected = raycast(model, data, view.pose, intrinsics, labels=geom_labels(model))
+            got = raycast(scene.model, scene.data, view.pose, intrinsics, labels=scene.labels)
+            np.testing.assert_array_equal(got.depth_m, expected.depth_m)
+            np.testing.assert_array_equal(got.mask, expected.mask)
+        assert len(np.unique(expected.mask)) >= 3  # the view holds ground, bin and objects
+
+
 # --- determinism ---------------------------------------------------------------------
 
 

@@ -20,30 +20,17 @@ Typical use::
     vector = GPIS.fit(samples.points, samples.capped).extraction_vector()
 """
 
-from stages.stiction.directions import fibonacci_sphere, uniform_circle, uniformity_ratio
-from stages.stiction.gpis import GPIS, ExtractionVector, ManifoldSamples, perturb_problem, sample_manifold
-from stages.stiction.graph import GROUND, Body, Contact, WrenchGraph
-from stages.stiction.grasp import GraspLimits, ViableSet, grasp_in_com, manifold_wrenches, viable_extraction_set
-from stages.stiction.manifold import (
-    GRAVITY,
-    ContactForce,
-    StictionProblem,
-    holds_at_rest,
-    stiction_distance,
-    stiction_distance_wrench,
-    stiction_distances,
-)
-from stages.stiction.probing import ProbeOutcome, ProbeState, propose, record_failure
-from stages.stiction.wrench import (
-    adjoint,
-    adjoint_inverse,
-    invert_transform,
-    make_transform,
-    skew,
-    transform_wrenches,
-    validate_transform,
-    wrench,
-)
+# Lazy exports (PEP 562): importing one submodule, e.g. stages.stiction.graph for the pile
+# contact graph, does not pull in the GPIS's scikit-learn and SciPy optimisers (about 1.5 s).
+_EXPORTS = {
+    **dict.fromkeys(["fibonacci_sphere", "uniform_circle", "uniformity_ratio"], "directions"),
+    **dict.fromkeys(["GPIS", "ExtractionVector", "ManifoldSamples", "perturb_problem", "sample_manifold"], "gpis"),
+    **dict.fromkeys(["GROUND", "Body", "Contact", "WrenchGraph"], "graph"),
+    **dict.fromkeys(["GraspLimits", "ViableSet", "grasp_in_com", "manifold_wrenches", "viable_extraction_set"], "grasp"),
+    **dict.fromkeys(["GRAVITY", "ContactForce", "StictionProblem", "holds_at_rest", "stiction_distance", "stiction_distance_wrench", "stiction_distances"], "manifold"),
+    **dict.fromkeys(["ProbeOutcome", "ProbeState", "propose", "record_failure"], "probing"),
+    **dict.fromkeys(["adjoint", "adjoint_inverse", "invert_transform", "make_transform", "skew", "transform_wrenches", "validate_transform", "wrench"], "wrench"),
+}
 
 __all__ = [
     "GPIS", "GRAVITY", "GROUND", "Body", "Contact", "ContactForce", "ExtractionVector", "GraspLimits",
@@ -53,3 +40,18 @@ __all__ = [
     "stiction_distance", "stiction_distance_wrench", "stiction_distances", "transform_wrenches",
     "uniform_circle", "uniformity_ratio", "validate_transform", "viable_extraction_set", "wrench",
 ]
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value  # later lookups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

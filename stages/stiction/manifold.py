@@ -38,13 +38,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import OptimizeResult, linprog
 
 from pipeline.errors import InputError, StageError
+
+if TYPE_CHECKING:
+    from scipy.optimize import OptimizeResult
 
 #: Standard gravity (m/s^2).
 GRAVITY = 9.81
@@ -207,6 +209,10 @@ def _solve(problem: StictionProblem, direction: FloatArray | None, with_torque: 
         b_ub[row] = cap
     cost = np.zeros(1 + n_lambda)
     cost[0] = -1.0
+    # Imported here: SciPy's optimisers take 0.4 s to import, and every stage process imports
+    # this module (through the pile tasks) for its dataclasses alone.
+    from scipy.optimize import linprog
+
     def run(t_max: float | None) -> OptimizeResult:
         return linprog(cost, A_ub=a_ub if len(bounded) else None, b_ub=b_ub if len(bounded) else None,
                        A_eq=a_eq, b_eq=-fixed, bounds=[(0.0, t_max)] + [(0.0, None)] * n_lambda, method="highs")

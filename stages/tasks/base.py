@@ -51,6 +51,24 @@ class EpisodeResult:
     )  # frame -> (position, quaternion wxyz) in the world frame
 
 
+@dataclass
+class RenderScene:
+    """An episode's scene at rest as ``render`` casts rays into it (world frame, metres).
+
+    Attributes:
+        model, data: The MuJoCo model and its state, posed at rest (kinematics done).
+        labels: (ngeom + 1,) uint8 instance id of every geom, the last entry 0 for "no geom"
+            (the layout of :func:`stages.depth.raycast.geom_labels`).
+        pose: ``(object rows) -> None``: puts object ``i`` at row ``i``'s ``final_*`` pose and
+            updates the kinematics (for the frame before the release).
+    """
+
+    model: Any
+    data: Any
+    labels: np.ndarray
+    pose: Callable[[list[dict]], None]
+
+
 @dataclass(frozen=True)
 class Task:
     """A registered task: its parameter model, schemas and the functions that run it.
@@ -80,6 +98,9 @@ class Task:
             whose ``final_*`` pose columns hold each object's pose at the release, the
             released object out of sight (:func:`stages.tasks.physics.rows_before_release`).
             ``render`` poses ``final_scene``'s model with them for a second frame.
+        render_scene: ``(episode row, object rows, physics params) -> RenderScene``, the same
+            geometry as ``final_scene`` from models compiled once per process; ``render``
+            uses it when set (compiling a mesh scene can cost as much as casting its rays).
     """
 
     name: str
@@ -97,6 +118,7 @@ class Task:
     defaults: dict[str, Any] = field(default_factory=dict)
     preflight: Callable[[Section], Any] | None = None
     scene_before_release: Callable[[list[dict]], list[dict]] | None = None
+    render_scene: Callable[..., RenderScene] | None = None
 
     def default_params(self) -> Section:
         return self.params_model(**self.defaults)

@@ -284,13 +284,11 @@ class PoolScene:
     in ``clutter_assets``), parked at :meth:`park_position` when the model is reset.
     """
 
-    def __init__(self, p: ClutterPlacementParams, physics: PhysicsParams, shapes: tuple[ObjectShape, ...]) -> None:
+    def __init__(self, largest: Container, physics: PhysicsParams, shapes: tuple[ObjectShape, ...], assets_dir: str,
+                 model_name: str = "clutter_placement_pool") -> None:
         self.shapes = shapes
-        self.assets_dir = p.assets_dir
-        spec = _base_spec(physics, "clutter_placement_pool")
-        big = p.container_scale[1]
-        c = p.nominal_container
-        largest = Container(0.0, 0.0, 0.0, c.inner_x_m * big, c.inner_y_m * big, c.height_m * big, c.wall_m)
+        self.assets_dir = assets_dir
+        spec = _base_spec(physics, model_name)
         for name, _, half in largest.parts():
             body = spec.worldbody.add_body(name=f"container/{name}")
             body.add_geom(name=f"container/{name}", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(half),
@@ -359,7 +357,9 @@ class PoolScene:
 
 @functools.lru_cache(maxsize=4)
 def _pool(p: ClutterPlacementParams, physics: PhysicsParams) -> PoolScene:
-    return PoolScene(p, physics, scene_shapes(p))
+    big, c = p.container_scale[1], p.nominal_container
+    largest = Container(0.0, 0.0, 0.0, c.inner_x_m * big, c.inner_y_m * big, c.height_m * big, c.wall_m)
+    return PoolScene(largest, physics, scene_shapes(p), p.assets_dir)
 
 
 # --- the episode ---------------------------------------------------------------------
@@ -596,6 +596,15 @@ def _touches(pool: PoolScene, ks: list[int]) -> list[dict]:
 # --- rebuilding a final scene --------------------------------------------------------
 
 
+def episode_container(episode: dict) -> Container:
+    """The bin of an episodes-table row."""
+    return Container(
+        episode["container_x_m"], episode["container_y_m"], episode["container_yaw_rad"],
+        episode["container_inner_x_m"], episode["container_inner_y_m"], episode["container_height_m"],
+        episode["wall_thickness_m"],
+    )
+
+
 def final_scene(episode: dict, objects: list[dict], physics: PhysicsParams) -> tuple[mujoco.MjModel, mujoco.MjData]:
     """The MuJoCo scene of an episode at rest, rebuilt from its table rows (for rendering).
 
@@ -608,11 +617,7 @@ def final_scene(episode: dict, objects: list[dict], physics: PhysicsParams) -> t
         episode: a row of the episodes table (``clutter.episodes``).
         objects: that episode's rows of the objects table, in object order.
     """
-    container = Container(
-        episode["container_x_m"], episode["container_y_m"], episode["container_yaw_rad"],
-        episode["container_inner_x_m"], episode["container_inner_y_m"], episode["container_height_m"],
-        episode["wall_thickness_m"],
-    )
+    container = episode_container(episode)
     folder = str(ycb.resolve_assets_dir(episode["assets_dir"]))
     spec = _base_spec(physics, "clutter_placement")
     _add_container(spec, container, physics.friction)
@@ -625,6 +630,12 @@ def final_scene(episode: dict, objects: list[dict], physics: PhysicsParams) -> t
     return model, data
 
 
+def _render_scene(episode: dict, objects: list[dict], physics: PhysicsParams):
+    from stages.tasks.clutter_render import render_scene  # that module builds on this one
+
+    return render_scene(episode, objects, physics)
+
+
 TASKS.add("clutter_placement", Task(
     name="clutter_placement", params_model=ClutterPlacementParams, episode_schema=CLUTTER_EPISODES_V1,
     object_schema=CLUTTER_OBJECTS_V2, trajectory_profile=CLUTTER_TRAJECTORY, features_schema=CLUTTER_FEATURES_V1,
@@ -633,4 +644,5 @@ TASKS.add("clutter_placement", Task(
     doc="a mustard bottle released into a bin holding 2 to 5 YCB objects (SPEC A2)", preflight=scene_shapes,
     # The camera also sees the bin before the placement: the clutter settled, the bottle not yet there.
     scene_before_release=functools.partial(rows_before_release, prefix="before", released_role="manipuland"),
+    render_scene=_render_scene,  # final_scene's geometry from models compiled once per process
 ))
