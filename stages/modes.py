@@ -15,13 +15,12 @@ from __future__ import annotations
 
 import csv
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pyarrow as pa
 from pydantic import Field
 from rich.progress import Progress
-from sklearn.preprocessing import StandardScaler
 
 from pipeline.artefacts import atomic_path, read_parquet, write_parquet
 from pipeline.errors import SchemaError, StageError
@@ -30,10 +29,11 @@ from pipeline.provenance import Provenance, file_digest
 from pipeline.stage import STAGES, Stage, StageContext
 from schemas.modes import MODES_V1, NOISE, SUCCESS
 from stages.catalogue import read_catalogue, write_catalogue
-from stages.clustering import best, sweep
 from stages.config import SECTIONS
-from stages.mode_keys import assign_keys, slug
 from stages.tasks import TASKS
+
+if TYPE_CHECKING:
+    from sklearn.preprocessing import StandardScaler
 
 STAGE = "modes"
 SCORE_DOC = "silhouette of the non-noise failures (standardised) - noise_penalty * noise share"
@@ -98,6 +98,13 @@ def _write_plots(modes_dir: Path, curves: dict[int, np.ndarray], records: list[d
 
 
 def run(ctx: StageContext) -> dict[str, Any]:
+    # scikit-learn and SciPy here, not at the top: every stage process imports this module
+    # (for its params section), and they take about a second to import
+    from sklearn.preprocessing import StandardScaler
+
+    from stages.clustering import best, sweep
+    from stages.mode_keys import assign_keys, slug
+
     task = TASKS.get(ctx.task)
     params: ModesParams = ctx.params.modes
     paths = ctx.paths

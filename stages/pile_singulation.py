@@ -12,7 +12,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import open3d as o3d
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import ConvexHull, QhullError, cKDTree
@@ -98,6 +97,8 @@ def singulate(cloud: Cloud, params) -> list[tuple[np.ndarray, np.ndarray]]:
     if len(cloud.points) < params.min_points:
         return []
     pts, labels = _voxels(cloud, params.voxel_m)
+    import open3d as o3d  # here: it takes 0.7 s to import
+
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
     pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=3.0 * params.voxel_m, max_nn=24))
     pcd.orient_normals_towards_camera_location(cloud.camera)

@@ -23,8 +23,6 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 import pyarrow.csv as pacsv
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 from pydantic import Field
 
 from pipeline.artefacts import atomic_path, read_parquet
@@ -101,6 +99,9 @@ def _manifold_png(path, table: pa.Table, row: dict, title: str) -> None:
     """Left: the manifold in force space (3-D). Right: its section by the vertical plane
     through the extraction vector (directions within 12 degrees of it), as in the
     thesis' planar figures: the set of forces that do not move the object is the inside."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # here: matplotlib takes 0.5 s to import
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(11.0, 5.2))
     FigureCanvasAgg(fig)
     fig.suptitle(title, fontsize=10)
@@ -146,6 +147,9 @@ def _manifold_png(path, table: pa.Table, row: dict, title: str) -> None:
 
 
 def _bound_png(path, table: pa.Table) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # here: matplotlib takes 0.5 s to import
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(5.6, 5.0))
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()

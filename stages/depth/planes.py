@@ -19,7 +19,6 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-import open3d as o3d
 from pydantic import Field
 
 from pipeline.errors import InputError
@@ -112,6 +111,8 @@ def _fit_plane(depth: np.ndarray, intrinsics: Intrinsics, params: PlaneRemovalPa
     if valid.size > params.max_fit_points:
         valid = rng.choice(valid, size=params.max_fit_points, replace=False)
     points = (pixel_rays(intrinsics).reshape(-1, 3)[valid] * depth.ravel()[valid, None]).astype(np.float64)
+
+    import open3d as o3d  # here: it takes 0.7 s to import, and only plane removal needs it
 
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
     o3d.utility.random.seed(params.seed)
