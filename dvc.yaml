@@ -170,6 +170,7 @@ stages:
       cmd: outcome run train --task ${item}
       deps:
         - datasets/${item}/preprocessed
+        - datasets/${item}/features.parquet   # train.aux_features
         - stages/train.py
         - stages/models
       params:
@@ -191,6 +192,8 @@ stages:
         - train.class_weighting
         - train.flip_augment
         - train.precision
+        - train.aux_features
+        - train.aux_weight
         - preprocess
         - render.plane_removal
         - render.intrinsics
@@ -234,6 +237,7 @@ stages:
       cmd: outcome run train --task ${item.task} --variant ${key}
       deps:
         - datasets/${item.task}/preprocessed
+        - datasets/${item.task}/features.parquet
         - stages/train.py
         - stages/models
       params:
@@ -252,6 +256,8 @@ stages:
         - train.class_weighting
         - train.flip_augment
         - train.precision
+        - train.aux_features
+        - train.aux_weight
         - preprocess
         - render.plane_removal
         - render.intrinsics

@@ -258,6 +258,9 @@ train:                       # outcome models (stages/models: outcome list shows
   learning_rate: 0.002
   weight_decay: 0.0001
   patience: 5                # epochs without a better validation loss before stopping (one-cycle: the best come late)
+  aux_features: {}           # task -> outcome features its classifiers also regress while training (multi-task), e.g.
+                             # {clutter_placement: [centroid_above_rim_m, rel_xy_max, rel_z]}: +0.3 to +0.6 points there
+  aux_weight: 1.0            # that regression loss's weight beside the cross-entropy
   validation_share: 0.05     # SPEC A7: 95 % train / 5 % validation, by episode
   split_seed: 0
   seed: 0

@@ -11,6 +11,10 @@ A *model variant* (``train.variants``) is another model of a task, trained on th
 images and split and scored the same way, with its own architecture, input channels or
 builder arguments: ``--variant NAME`` writes it to ``models/<task>/variants/<NAME>/``.
 
+``train.aux_features.<task>`` names outcome features (``datasets/<task>/features.parquet``)
+that the task's classifiers also regress while training, a multi-task signal of how far an
+image lies from a mode's border (:mod:`stages.models.auxiliary`).
+
 Recipes: ``outcome run train --task cuboid_placement_single --set train.epochs=5``;
 ``outcome run train --task stacking --variant stacking_raw_depth``.
 """
@@ -21,17 +25,23 @@ import csv
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import Field
 
-from pipeline.artefacts import atomic_path
+from pipeline.artefacts import atomic_path, read_parquet
 from pipeline.errors import ConfigError, StageError
 from pipeline.params import Section, params_hash
 from pipeline.provenance import file_digest
 from pipeline.stage import STAGES, Stage, StageContext
 from stages.config import SECTIONS
 from stages.depth.sobel import SOBEL_INPUT, Channel
+
+if TYPE_CHECKING:  # torch and the models load when the stage runs, not when params are read
+    import numpy as np
+
+    from stages.models.auxiliary import AuxiliaryTargets
+    from stages.models.data import PreprocessedDataset
 
 STAGE = "train"
 PREPROCESSED = "preprocessed"
@@ -75,6 +85,9 @@ class TrainParams(Section):
     flip_augment: bool = True
     precision: Literal["auto", "fp32", "bf16"] = Field(
         "auto", description="training forward pass: auto = bf16 autocast where the device has native bf16, else fp32")
+    aux_features: dict[str, tuple[str, ...]] = Field(
+        {}, description="task -> outcome features its classifiers also regress while training (stages/models/auxiliary.py)")
+    aux_weight: float = Field(1.0, ge=0.0, le=100.0, description="weight of that regression loss beside the cross-entropy")
 
 
 SECTIONS.add(STAGE, TrainParams)
@@ -129,6 +142,21 @@ def model_run(ctx: StageContext) -> ModelRun:
                     ctx.paths.variant_dir(ctx.variant), ctx.variant, variant.epochs or params.task_epochs.get(ctx.task))
 
 
+def auxiliary_of(ctx: StageContext, data: PreprocessedDataset, train: np.ndarray) -> AuxiliaryTargets | None:
+    """The auxiliary targets of the task's images (``train.aux_features``), or None without any."""
+    from stages.models.auxiliary import auxiliary_targets
+    from stages.tasks import TASKS
+
+    names = tuple(ctx.params.train.aux_features.get(ctx.task, ()))
+    if not names or ctx.params.train.aux_weight == 0:
+        return None
+    path = ctx.paths.features
+    if not path.exists():
+        raise StageError(f"{path}: missing; train.aux_features.{ctx.task} needs the features stage's table")
+    table = read_parquet(path, TASKS.get(ctx.task).features_schema)
+    return auxiliary_targets(table, data.episodes, names, train, str(path.relative_to(ctx.root)))
+
+
 def run(ctx: StageContext) -> dict[str, Any]:
     import torch
 
@@ -156,8 +184,10 @@ def run(ctx: StageContext) -> dict[str, Any]:
     model = create_model(name, num_classes=len(data.classes), input_spec=spec, **kwargs)
     precision = params.precision if params.precision != "auto" else ("bf16" if native_bf16(device) else "fp32")
     config = TrainConfig(spec_of_run.epochs or params.epochs, params.batch_size, params.learning_rate, params.weight_decay, params.patience,
-                         params.seed, device, params.class_weighting, params.flip_augment, precision)
-    result = fit(model, (data.x[~val], data.y[~val]), (data.x[val], data.y[val]), config, ctx.console)
+                         params.seed, device, params.class_weighting, params.flip_augment, precision, params.aux_weight)
+    aux = auxiliary_of(ctx, data, ~val.numpy()) if kind == "classifier" else None
+    result = fit(model, (data.x[~val], data.y[~val]), (data.x[val], data.y[val]), config, ctx.console,
+                 aux_train=None if aux is None else aux.values[~val])
     out = spec_of_run.out_dir
     out.mkdir(parents=True, exist_ok=True)
     save_checkpoint(
@@ -171,6 +201,7 @@ def run(ctx: StageContext) -> dict[str, Any]:
         preprocess={**ctx.params.preprocess.model_dump(mode="json"),  # with this task's own bitmap and crop
                     "bitmap": ctx.params.preprocess.bitmap_of(ctx.task).model_dump(mode="json")},
         plane_removal=ctx.params.render.plane_params(ctx.task).model_dump(mode="json"),
+        auxiliary=None if aux is None else {"features": list(aux.names), "mean": list(aux.mean), "scale": list(aux.scale)},
         intrinsics=ctx.params.render.intrinsics.model_dump(mode="json"),
     )
     with atomic_path(out / "history.csv") as tmp, open(tmp, "w", newline="") as handle:
@@ -182,6 +213,7 @@ def run(ctx: StageContext) -> dict[str, Any]:
         "model": f"{name} ({kind})", "classes": ", ".join(data.classes), "device": f"{device}, {precision}",
         "images": f"{int((~val).sum())} train, {int(val.sum())} validation",
         "best epoch": f"{result.best_epoch} of {len(result.history)}",
+        "auxiliary targets": ", ".join(aux.names) if aux is not None else "none",
         "validation loss": last["val_loss"], "validation accuracy": last["val_accuracy"],
         "training images/s": round(result.images_per_s, 1), "written to": str(out / "model.pt"),
     }

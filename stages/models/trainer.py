@@ -17,6 +17,8 @@ from rich.console import Console
 from rich.progress import Progress
 from torch import nn
 
+from stages.models.auxiliary import AuxiliaryHead
+
 IGNORE_INDEX = 255
 
 
@@ -34,6 +36,7 @@ class TrainConfig:
     class_weighting: str = "sqrt_balanced"  # none | sqrt_balanced
     flip_augment: bool = True
     precision: str = "fp32"  # fp32 | bf16 (autocast of the training forward pass; weights stay fp32)
+    aux_weight: float = 1.0  # weight of the auxiliary regression loss, when fit() is given targets
 
 
 @dataclass
@@ -118,8 +121,13 @@ def predict_logits(model: nn.Module, x: torch.Tensor, batch_size: int, device: s
 
 
 def fit(model: nn.Module, train: tuple[torch.Tensor, torch.Tensor], val: tuple[torch.Tensor, torch.Tensor],
-        config: TrainConfig, console: Console | None = None) -> TrainResult:
-    """Train ``model`` on ``train`` = (x, y); keep the weights of the epoch with the lowest validation loss."""
+        config: TrainConfig, console: Console | None = None, aux_train: torch.Tensor | None = None) -> TrainResult:
+    """Train ``model`` on ``train`` = (x, y); keep the weights of the epoch with the lowest validation loss.
+
+    ``aux_train`` (N, k): standardised features of the training images, which a classifier
+    also regresses during training (:mod:`stages.models.auxiliary`; the validation loss,
+    which picks the epoch, stays the classification loss alone).
+    """
     console = console or Console(stderr=True)
     torch.manual_seed(config.seed)
     generator = torch.Generator().manual_seed(config.seed)
@@ -129,7 +137,9 @@ def fit(model: nn.Module, train: tuple[torch.Tensor, torch.Tensor], val: tuple[t
     model.to(device)
     weights = class_weights(y_train, model.num_classes, config.class_weighting)
     weights = weights.to(device) if weights is not None else None
-    optimiser = torch.optim.AdamW(model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
+    aux = AuxiliaryHead(model, aux_train.shape[1]).to(device) if aux_train is not None and model.kind == "classifier" else None
+    trained = list(model.parameters()) + (list(aux.parameters()) if aux is not None else [])
+    optimiser = torch.optim.AdamW(trained, lr=config.learning_rate, weight_decay=config.weight_decay)
     steps = max(1, int(np.ceil(len(x_train) / config.batch_size))) * config.epochs
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=config.learning_rate, total_steps=steps)
     channels = tuple(model.input_spec.channels)
@@ -156,6 +166,8 @@ def fit(model: nn.Module, train: tuple[torch.Tensor, torch.Tensor], val: tuple[t
                                     enabled=config.precision == "bf16"):
                     logits = model(xb)
                 loss = _loss(model, logits.float(), yb, weights)
+                if aux is not None:
+                    loss = loss + config.aux_weight * aux.loss(aux_train[index].to(device))
                 optimiser.zero_grad(set_to_none=True)
                 loss.backward()
                 optimiser.step()
@@ -178,5 +190,7 @@ def fit(model: nn.Module, train: tuple[torch.Tensor, torch.Tensor], val: tuple[t
                 if stale >= config.patience:
                     break
     best.images_per_s = seen / seconds if seconds else 0.0
+    if aux is not None:
+        aux.detach()
     model.load_state_dict(best.state_dict)
     return best
