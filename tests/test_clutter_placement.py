@@ -22,6 +22,7 @@ from pipeline.paths import TaskPaths
 from pipeline.runner import episode_rng
 from stages.depth.raycast import geom_labels
 from stages.tasks import TASKS
+from stages.tasks import clutter_models
 from stages.tasks import clutter_placement as cp
 from stages.tasks.container import CONTAINER_PARTS, Container
 from stages.tasks.physics import PhysicsParams
@@ -92,7 +93,7 @@ def test_pool_bin_matches_the_rebuilt_scene():
     """The pool model's runtime-scaled bin is the bin that final_scene compiles from the rows."""
     p = _params()
     result = cp.simulate_clutter_episode(p, PHYSICS, 3, episode_rng(0, TASK, 3))
-    pool = cp._pool(p, PHYSICS)
+    pool = clutter_models.pool_scene(p, PHYSICS)
     container = Container(*(result.episode[k] for k in (
         "container_x_m", "container_y_m", "container_yaw_rad", "container_inner_x_m", "container_inner_y_m",
         "container_height_m", "wall_thickness_m")))
@@ -109,7 +110,7 @@ def test_pool_bin_matches_the_rebuilt_scene():
 def test_runtime_bin_scale_moves_its_collisions():
     """A shrunk bin collides where its walls now are, not where the model compiled them (largest scale)."""
     p = _params()
-    pool = cp._pool(p, PHYSICS)
+    pool = clutter_models.pool_scene(p, PHYSICS)
     small = _scene(scale=(0.7, 0.7, 0.7)).container
     brick = 1 + p.clutter_assets.index("061_foam_brick")  # small: 5 x 8 x 5 cm
     pool.reset(small, [brick])
@@ -185,7 +186,7 @@ def _same(a, b) -> bool:
 def test_an_episode_does_not_depend_on_what_ran_before():
     p = _params()
     run = lambda e: cp.simulate_clutter_episode(p, PHYSICS, e, episode_rng(0, TASK, e))  # noqa: E731
-    cp._pool.cache_clear()
+    clutter_models.pool_scene.cache_clear()
     alone = run(11)
     for e in range(4):
         run(e)

@@ -1,9 +1,9 @@
 """Clutter scenes for ``render`` from models compiled once per process (``Task.render_scene``).
 
-:func:`stages.tasks.clutter_placement.final_scene` compiles a new MuJoCo model for every
+:func:`stages.tasks.clutter_models.final_scene` compiles a new MuJoCo model for every
 episode, about 25 ms with the YCB meshes: a quarter of what a clutter frame costs to
 render. An episode's objects are a few of the task's assets, so :func:`render_scene`
-compiles one :class:`~stages.tasks.clutter_placement.PoolScene` per *set* of (asset,
+compiles one :class:`~stages.tasks.clutter_models.PoolScene` per *set* of (asset,
 collision) kinds an episode holds (about 200 sets with the defaults, cached per process),
 writes the episode's bin into it at run time as ``simulate`` does, and poses the objects.
 
@@ -22,7 +22,7 @@ import numpy as np
 from schemas.depth import MASK_CONTAINER, MASK_FIRST_OBJECT, MASK_GROUND
 from stages.tasks import ycb
 from stages.tasks.base import RenderScene
-from stages.tasks.clutter_placement import ObjectShape, PoolScene, episode_container
+from stages.tasks.clutter_models import ObjectShape, PoolScene, episode_container
 from stages.tasks.container import Container
 from stages.tasks.physics import FINAL_POSE_COLUMNS, PhysicsParams
 
@@ -40,7 +40,7 @@ def _kind_pool(assets_dir: str, kinds: tuple[tuple[str, str], ...], physics: Phy
 
 
 def render_scene(episode: dict, objects: list[dict], physics: PhysicsParams) -> RenderScene:
-    """The episode at rest, as :func:`~stages.tasks.clutter_placement.final_scene` rebuilds it.
+    """The episode at rest, as :func:`~stages.tasks.clutter_models.final_scene` rebuilds it.
 
     The model is shared by the episodes of the same kinds: the scene is valid until the
     next call in this process. Object ``i`` takes instance id ``MASK_FIRST_OBJECT + i``.
