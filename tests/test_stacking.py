@@ -14,6 +14,7 @@ import pytest
 import yaml
 
 import stages.tasks.stacking as stacking
+import stages.tasks.stacking_models as stacking_models
 from pipeline.artefacts import table_digest
 from pipeline.errors import ConfigError, InputError
 from pipeline.paths import TaskPaths
@@ -107,7 +108,7 @@ def _same(a, b) -> bool:
 
 
 def test_episode_bytes_do_not_depend_on_what_ran_before():
-    stacking._compiled.cache_clear()
+    stacking_models.compiled_scene.cache_clear()
     alone = [_episode(k) for k in (3, 11)]
     for k in range(12):  # warm the model cache, including the tuples of episodes 3 and 11
         _episode(k)
@@ -185,7 +186,7 @@ def test_bad_box_names_and_assets_are_clear_errors(repo, tmp_path):
     with pytest.raises(InputError, match="004_sugar_box/meta.json: mass_kg: expected a positive mass"):
         stacking.stacking_assets(StackingParams(assets_dir=str(tmp_path)))
     (tmp_path / "003_cracker_box" / "meta.json").write_text("{not json")
-    stacking._assets.cache_clear()
+    stacking_models.cached_assets.cache_clear()
     load_asset.cache_clear()
     with pytest.raises(InputError, match="003_cracker_box/meta.json: unreadable"):
         stacking.stacking_assets(StackingParams(assets_dir=str(tmp_path), **one))

@@ -42,45 +42,34 @@ import functools
 import math
 import os
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import mujoco
 import numpy as np
 from pydantic import Field, field_validator
 
-from pipeline.errors import InputError
 from pipeline.params import FloatRange, IntRange, Section
 from schemas.stacking import (
     STACK_CLUSTER_FEATURES, STACK_COLLAPSED, STACK_EPISODES_V1, STACK_FEATURE_WORDS,
     STACK_FEATURES_V1, STACK_OBJECTS_V1, STACK_OVERLAP, STACK_TRAJECTORY_V1,
 )
 from stages.tasks.base import TASKS, EpisodeResult, SceneBox, Task
-from stages.tasks.physics import (
-    PhysicsParams, body_contacts, free_joint_addresses, pose_at_rest, rows_before_release, settle,
-)
+from stages.tasks.physics import PhysicsParams, body_contacts, rows_before_release, settle
 from stages.tasks.stacking_features import stacking_features
 from stages.tasks.stacking_geometry import FACES, body_pose, box_rotation, face_half, half_height, rest_axis_of, rot_z, quat_matrix
-from stages.tasks.ycb import ASSETS_DIR_DOC, DEFAULT_ASSETS_DIR, YcbAsset, add_box_body, load_asset, resolve_assets_dir
+from stages.tasks.stacking_models import (
+    CONTACT_SOLIMP, PLACED_RGBA, STACK_RGBA, CompiledScene, asset_folder, compiled_scene, final_scene, stacking_assets,
+)
+from stages.tasks.ycb import ASSETS_DIR_DOC, DEFAULT_ASSETS_DIR, YcbAsset
 
 # The YCB objects with six flat faces (SOURCES.md section 3), in the thesis's spirit of
 # "varied YCB box-like objects".
 BOX_TYPES = (
     "003_cracker_box", "004_sugar_box", "008_pudding_box", "009_gelatin_box", "036_wood_block", "061_foam_brick",
 )
-STACK_RGBA = (0.6, 0.6, 0.6, 1.0)
-PLACED_RGBA = (0.25, 0.5, 0.85, 1.0)
-GROUND_RGBA = (0.55, 0.4, 0.25, 1.0)
 PARK_Z_M = 1000.0  # the placed box falls freely from here while the stack settles: it never gets near
 STACK_MIN_SETTLE_S = 0.05  # contacts need a few steps to carry the stack before rest can be declared
 OVERLAP_M = 1e-3  # penetration at build time beyond this is an overlap (exactly touching faces give ~0)
 GRAVITY_M_S2 = 9.81
-# MuJoCo's default contact impedance (0.9, 0.95) softens a contact the lighter its bodies
-# are against the load they carry (the regularisation grows with 1 / mass): a 28 g foam
-# brick under a 0.73 kg wood block sinks millimetres and tilts, and a tall stack creeps
-# over within a second or never comes to rest (2.3 % of 1000 sampled stacks collapsed
-# before the release). With impedance 0.99 at the 5 ms step it is 0.5 %, for about 5 %
-# more steps.
-CONTACT_SOLIMP = (0.99, 0.999, 0.001)
 
 
 class StackingParams(Section):
@@ -139,120 +128,6 @@ class StackingParams(Section):
         if min(value) < 0 or sum(value) <= 0:
             raise ValueError("expected three non-negative weights (flat, side, upright) with a positive sum")
         return value
-
-
-# --- assets and compiled models -------------------------------------------------------------
-
-
-@functools.lru_cache(maxsize=8)
-def _folder(setting: str, cwd: str) -> str:
-    """The absolute asset folder of a setting; ``cwd`` (the working directory) resolves a relative one."""
-    return str(resolve_assets_dir(setting, Path(cwd)))
-
-
-@functools.lru_cache(maxsize=8)
-def _assets(folder: str, names: tuple[str, ...]) -> dict[str, YcbAsset]:
-    """The named assets of ``folder``, read and validated once per process."""
-    return {name: load_asset(folder, name) for name in names}
-
-
-def stacking_assets(p: StackingParams) -> dict[str, YcbAsset]:
-    """Every box type the params name, by folder name.
-
-    Raises:
-        InputError: A missing or unreadable asset folder, ``meta.json`` or collision part,
-            or a mass that is not positive (:func:`stages.tasks.ycb.load_asset`).
-    """
-    names = tuple(sorted(set(p.stack_box_types) | set(p.placed_box_types)))
-    try:
-        return _assets(_folder(p.assets_dir, os.getcwd()), names)
-    except InputError as error:
-        raise InputError(f"tasks.stacking.{error}" if str(error).startswith("assets_dir") else str(error)) from None
-
-
-def build_spec(assets: tuple[YcbAsset, ...], physics: PhysicsParams,
-               solimp: tuple[float, float, float] = CONTACT_SOLIMP) -> mujoco.MjSpec:
-    """The scene: the ground plane ``ground`` and one free box body ``o<i>`` per asset, in order.
-
-    The last asset is the placed box. Nothing else has a geom (the render stage's contract).
-    ``solimp`` is MuJoCo's (d0, dwidth, width) of every geom, with the default midpoint and power.
-    """
-    spec = mujoco.MjSpec()
-    spec.modelname = "stacking"
-    spec.option.timestep = physics.timestep_s
-    spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{physics.integrator.upper()}")
-    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
-    spec.visual.headlight.diffuse = [0.5, 0.5, 0.5]
-    spec.worldbody.add_light(pos=[0.0, 0.0, 4.0], dir=[0.0, 0.0, -1.0], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
-    f = physics.friction
-    spec.worldbody.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[50.0, 50.0, 0.1],
-                            friction=[f, 0.005, 0.0001], rgba=list(GROUND_RGBA))
-    for i, asset in enumerate(assets):
-        add_box_body(spec.worldbody, asset, f"o{i}", f, rgba=PLACED_RGBA if i == len(assets) - 1 else STACK_RGBA)
-    for geom in spec.geoms:
-        geom.solimp = [*solimp, 0.5, 2.0]
-    return spec
-
-
-@dataclass(frozen=True)
-class _Sim:
-    """A compiled scene and what the episode loop looks up in it (one per tuple of box types).
-
-    Attributes:
-        body_ids: body id of object ``o<i>``, in object order.
-        qpos_adr, qvel_adr: start of each object's free joint in ``qpos`` (7) and ``qvel`` (6).
-        object_of_geom: object index of every geom, -1 for the ground.
-        geoms: geom id of every object's box.
-    """
-
-    model: mujoco.MjModel
-    data: mujoco.MjData
-    body_ids: list[int]
-    qpos_adr: np.ndarray
-    qvel_adr: np.ndarray
-    object_of_geom: np.ndarray
-    geoms: list[int]
-
-    def poses(self) -> np.ndarray:
-        """Body poses (n, 7) ``[x, y, z, qw, qx, qy, qz]`` of every object (a copy)."""
-        return self.data.qpos[(self.qpos_adr[:, None] + np.arange(7)).ravel()].reshape(-1, 7).copy()
-
-    def set_pose(self, i: int, pose: np.ndarray) -> None:
-        self.data.qpos[self.qpos_adr[i] : self.qpos_adr[i] + 7] = pose
-
-
-_DATA: dict[int, mujoco.MjData] = {}  # model signature -> the process's one MjData for it
-
-
-def _data_for(model: mujoco.MjModel) -> mujoco.MjData:
-    """An MjData for ``model``, shared by every model of the same structure (MuJoCo's signature).
-
-    Allocating one takes 0.5 ms; models that differ only in box sizes and masses have the
-    same signature, so MuJoCo accepts one data for all of them. Every episode resets it.
-    """
-    if model.signature not in _DATA:
-        _DATA[model.signature] = mujoco.MjData(model)
-    return _DATA[model.signature]
-
-
-@functools.lru_cache(maxsize=2048)  # a model is about 30 kB
-def _compiled(folder: str, names: tuple[str, ...], timestep_s: float, integrator: str, friction: float,
-              solimp: tuple[float, float, float]) -> _Sim:
-    """A compiled scene per tuple of box types (and model options), per process.
-
-    Building and compiling one takes about 0.4 ms, a twentieth of an episode's CPU; the
-    cache saves it for the box tuples that recur (those of 1 or 2 stack members soon do).
-    Callers never change the model and reset the data at every episode start, so sharing
-    is safe.
-    """
-    physics = PhysicsParams(timestep_s=timestep_s, integrator=integrator, friction=friction)
-    assets = _assets(folder, tuple(sorted(set(names))))
-    model = build_spec(tuple(assets[n] for n in names), physics, solimp).compile()
-    body_ids = [model.body(f"o{i}").id for i in range(len(names))]
-    qpos_adr, qvel_adr = free_joint_addresses(model, body_ids)
-    object_of_geom = np.array([body_ids.index(b) if b in body_ids else -1 for b in model.geom_bodyid], dtype=int)
-    geoms = [model.geom(f"o{i}/box").id for i in range(len(names))]
-    return _Sim(model, _data_for(model), body_ids, qpos_adr, qvel_adr, object_of_geom, geoms)
 
 
 # --- scenes ------------------------------------------------------------------------------
@@ -367,7 +242,7 @@ class _Run:
     initial_com: np.ndarray | None = None  # (n + 1, 3)
 
 
-def _overlaps(sim: _Sim) -> bool:
+def _overlaps(sim: CompiledScene) -> bool:
     """True if two boxes interpenetrate by more than :data:`OVERLAP_M` in the current state."""
     mujoco.mj_forward(sim.model, sim.data)
     objects = sim.object_of_geom
@@ -375,7 +250,7 @@ def _overlaps(sim: _Sim) -> bool:
                for c in sim.data.contact[: sim.data.ncon])
 
 
-def _stack_top(sim: _Sim, n: int) -> float:
+def _stack_top(sim: CompiledScene, n: int) -> float:
     """Highest corner z (m) of the first ``n`` boxes (the stack) in the current state."""
     data, size = sim.data, sim.model.geom_size
     return max(float(data.geom_xpos[g][2]) + half_height(data.geom_xmat[g].reshape(3, 3), size[g])
@@ -387,7 +262,7 @@ def _with_placed(poses: np.ndarray, pose: np.ndarray) -> np.ndarray:
     return np.concatenate([poses, np.broadcast_to(pose, (len(poses), 1, 7))], axis=1)
 
 
-def _settle_stack(sim: _Sim, scene: StackScene, p: StackingParams, physics: PhysicsParams, run: _Run) -> None:
+def _settle_stack(sim: CompiledScene, scene: StackScene, p: StackingParams, physics: PhysicsParams, run: _Run) -> None:
     """Build the stack, park the placed box far above, settle the stack; a failure sets ``run.status``."""
     n = scene.n_stack
     centres, rotations = nominal_stack(scene)
@@ -415,7 +290,7 @@ def _settle_stack(sim: _Sim, scene: StackScene, p: StackingParams, physics: Phys
         run.poses[0] = _with_placed(run.poses[0], sim.poses()[n])
 
 
-def _release(sim: _Sim, scene: StackScene, run: _Run) -> None:
+def _release(sim: CompiledScene, scene: StackScene, run: _Run) -> None:
     """Put the placed box at its release pose and velocity above the settled stack."""
     n = scene.n_stack
     asset, top_yaw = scene.assets[n], scene.yaws()[n - 1]
@@ -432,7 +307,7 @@ def _release(sim: _Sim, scene: StackScene, run: _Run) -> None:
     run.poses[0] = _with_placed(run.poses[0], run.release)  # it waited at its release pose meanwhile
 
 
-def _drop(sim: _Sim, scene: StackScene, physics: PhysicsParams, run: _Run) -> None:
+def _drop(sim: CompiledScene, scene: StackScene, physics: PhysicsParams, run: _Run) -> None:
     """Let the placed box fall onto the stack and everything come to rest."""
     start = sim.data.time
     fall_s = math.sqrt(2.0 * max(scene.release_clearance_m, 1e-3) / GRAVITY_M_S2)
@@ -450,7 +325,7 @@ def simulate_scene(scene: StackScene, p: StackingParams, physics: PhysicsParams,
     ``scene.assets`` must be those of ``p.assets_dir`` (the compiled model is cached by their names).
     """
     names = tuple(a.name for a in scene.assets)
-    sim = _compiled(_folder(p.assets_dir, os.getcwd()), names, physics.timestep_s, physics.integrator,
+    sim = compiled_scene(asset_folder(p.assets_dir, os.getcwd()), names, physics.timestep_s, physics.integrator,
                     physics.friction, p.contact_solimp)
     mujoco.mj_resetData(sim.model, sim.data)  # nothing of the previous episode survives
     run = _Run()
@@ -470,7 +345,7 @@ def simulate_stacking_episode(p: StackingParams, physics: PhysicsParams, episode
 # --- tables ---------------------------------------------------------------------------------
 
 
-def _touches(sim: _Sim) -> tuple[np.ndarray, list[set[int]]]:
+def _touches(sim: CompiledScene) -> tuple[np.ndarray, list[set[int]]]:
     """Per object: touches the ground, and the set of other objects it touches (current state)."""
     objects = sim.object_of_geom
     count = len(sim.body_ids)
@@ -493,7 +368,7 @@ def _pose_dict(prefix: str, pose: np.ndarray, com: np.ndarray) -> dict[str, floa
     return row
 
 
-def _tabulate(sim: _Sim, scene: StackScene, p: StackingParams, run: _Run, episode: int) -> EpisodeResult:
+def _tabulate(sim: CompiledScene, scene: StackScene, p: StackingParams, run: _Run, episode: int) -> EpisodeResult:
     """The episode's row, its object rows and its trajectory."""
     n, data = scene.n_stack, sim.data
     count = n + 1
@@ -570,30 +445,6 @@ def _scene_boxes(scene: StackScene, episode: int) -> list[SceneBox]:
                  tuple(float(2 * h) for h in a.box_half_extents_m), PLACED_RGBA if i == scene.n_stack else STACK_RGBA)
         for i, a in enumerate(scene.assets)
     ]
-
-
-def final_scene(episode: dict, objects: list[dict], physics: PhysicsParams) -> tuple[mujoco.MjModel, mujoco.MjData]:
-    """The episode's scene at rest, rebuilt from its table rows (for rendering; a fresh model the caller may edit).
-
-    The boxes come from the rows themselves (size, box pose in the body frame, mass), so no
-    asset folder is read.
-    """
-    assets = tuple(_asset_from_row(row) for row in objects)
-    model = build_spec(assets, physics).compile()
-    data = mujoco.MjData(model)
-    pose_at_rest(model, data, objects)
-    return model, data
-
-
-def _asset_from_row(row: dict) -> YcbAsset:
-    """The box of an objects-table row, as a :class:`YcbAsset` with no collision parts."""
-    half = np.array([row[f"box_half_{k}_m"] for k in "xyz"])
-    return YcbAsset(
-        name=row["asset"], kind="box", mass_kg=row["mass_kg"], density_kg_m3=row["mass_kg"] / float(np.prod(2 * half)),
-        bounds_m=np.zeros((2, 3)), centroid_m=np.zeros(3), parts=(), box_half_extents_m=half,
-        box_pos_m=np.array([row[f"box_pos_{k}_m"] for k in "xyz"]),
-        box_quat_wxyz=np.array([row[f"box_q{k}"] for k in "wxyz"]),
-    )
 
 
 TASKS.add("stacking", Task(
