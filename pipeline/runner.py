@@ -18,6 +18,7 @@ import contextlib
 import hashlib
 import logging
 import os
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, TypeVar
@@ -200,7 +201,10 @@ def _run_dask(
 ) -> Iterator[tuple[Shard, R]]:
     from distributed import as_completed
 
-    with dask_client(options) as client:
+    with dask_client(options) as client, warnings.catch_warnings():
+        # Some shards carry their input bytes (a 20 MB depth file), so that a remote
+        # scheduler needs no shared file system; dask warns about each such large graph.
+        warnings.filterwarnings("ignore", message="Sending large graph", category=UserWarning)
         futures = {
             client.submit(fn, shard, key=f"shard-{shard.index}-{os.getpid()}-{id(fn)}", retries=options.retries, pure=False): shard
             for shard in shards

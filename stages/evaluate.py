@@ -67,7 +67,7 @@ def score(model, meta: dict, data, params: EvaluateParams) -> dict:
     from stages.models.metrics import classification_scores, segmentation_scores
     from stages.models.trainer import predict_logits
 
-    pred = predict_logits(model, data.x, 128, "cpu").argmax(1).numpy()
+    pred = predict_logits(model, data.x, 64, "cpu").argmax(1).numpy()
     truth = data.y.numpy()
     if meta["kind"] == "classifier":
         return classification_scores(truth, pred, meta["classes"])
@@ -101,8 +101,6 @@ def _card(task: str, meta: dict, metrics: dict) -> str:
 
 
 def run(ctx: StageContext) -> dict[str, Any]:
-    import torch
-
     from stages.models.checkpoint import load_checkpoint
     from stages.models.data import PreprocessedDataset
     from stages.models.split import validation_mask
@@ -112,9 +110,9 @@ def run(ctx: StageContext) -> dict[str, Any]:
     model, meta = load_checkpoint(out / "model.pt")
     target = "image" if meta["kind"] == "classifier" else "pixels"
     channels = tuple(meta["input_spec"]["channels"])
-    data = PreprocessedDataset(ctx.paths.dataset / PREPROCESSED, target=target, channels=channels)
-    val = validation_mask(data.episodes, meta["params"]["validation_share"], meta["params"]["split_seed"])
-    data.x, data.y = data.x[torch.from_numpy(val)], data.y[torch.from_numpy(val)]
+    share, split_seed = meta["params"]["validation_share"], meta["params"]["split_seed"]
+    data = PreprocessedDataset(ctx.paths.dataset / PREPROCESSED, target=target, channels=channels,
+                               keep_episodes=lambda episodes: validation_mask(episodes, share, split_seed))
     metrics: dict[str, Any] = {"task": ctx.task, "model": meta["model_name"], "kind": meta["kind"],
                                **({"variant": ctx.variant} if ctx.variant else {}),
                                "input_channels": list(channels),

@@ -16,6 +16,7 @@ are left out, and noise pixels are ignored.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -42,55 +43,111 @@ def read_preprocessed(folder: Path) -> tuple[pa.Table, pa.Table]:
     return frames, read_parquet(folder / CLASSES_FILE, CLASSES_V1)
 
 
-def _decode_inputs(frames: pa.Table) -> np.ndarray:
+def fixed_size_rows(column: pa.ChunkedArray, dtype: str, shape: tuple[int, ...]) -> list[np.ndarray]:
+    """Read-only views (rows, *shape) of a binary column whose every value is one ``shape``
+    array of ``dtype``, one view per chunk, straight from Arrow's value buffer.
+
+    Joining ``v.as_py()`` of every row instead made a Python bytes object per image: about
+    17 s for clutter's 1.6 GB of inputs, against 4 s to read the Parquet files.
+    """
+    size = int(np.prod(shape)) * np.dtype(dtype).itemsize
+    views = []
+    for chunk in column.chunks:
+        if len(chunk) == 0:
+            continue
+        if chunk.null_count:
+            raise SchemaError(f"{chunk.null_count} null values in a column of {dtype} {list(shape)} arrays")
+        offsets_type = np.int64 if pa.types.is_large_binary(chunk.type) else np.int32
+        offsets = np.frombuffer(chunk.buffers()[1], offsets_type)[chunk.offset : chunk.offset + len(chunk) + 1]
+        sizes = np.diff(offsets)
+        if np.any(sizes != size):
+            raise SchemaError(f"values of {size} bytes expected ({dtype} {list(shape)}), found {sorted(set(sizes.tolist()))[:5]}")
+        data = np.frombuffer(chunk.buffers()[2], np.uint8)[offsets[0] : offsets[-1]]
+        views.append(data.view(dtype).reshape(len(chunk), *shape))
+    return views
+
+
+def _take_rows(views: list[np.ndarray], rows: np.ndarray, out: np.ndarray, axis1: list[int] | None = None) -> np.ndarray:
+    """Copy rows ``rows`` (sorted indices over the concatenated ``views``) into ``out``,
+    keeping only the ``axis1`` indices of the second axis if given."""
+    start, filled = 0, 0
+    for view in views:
+        local = rows[(rows >= start) & (rows < start + len(view))] - start
+        if len(local):
+            whole = len(local) == len(view)  # no row copy where a chunk is kept whole
+            block = view if whole else view[local]
+            if axis1 is None:
+                out[filled : filled + len(local)] = block
+            else:
+                np.take(block, axis1, axis=1, out=out[filled : filled + len(local)])
+            filled += len(local)
+        start += len(view)
+    return out
+
+
+def _decode_inputs(frames: pa.Table, rows: np.ndarray, stored: tuple[str, ...], channels: tuple[str, ...]) -> np.ndarray:
+    """(len(rows), C, H, W) float32 inputs of those rows of ``frames``, with only ``channels``."""
     shapes = frames.column("input_shape").to_pylist()
     if len({tuple(s) for s in shapes}) > 1:
         raise SchemaError(f"preprocessed inputs have several shapes: {sorted({tuple(s) for s in shapes})}")
-    data = b"".join(v.as_py() for v in frames.column("input"))
-    return np.frombuffer(data, "<f4").reshape(len(shapes), *shapes[0]) if shapes else np.zeros((0, 3, 1, 1), "<f4")
+    if not shapes:
+        return np.zeros((0, 3, 1, 1), "<f4")
+    _, height, width = shapes[0]
+    out = np.empty((len(rows), len(channels), height, width), "<f4")
+    views = fixed_size_rows(frames.column("input"), "<f4", tuple(shapes[0]))
+    picked = [stored.index(c) for c in channels]
+    return _take_rows(views, rows, out, None if picked == list(range(len(stored))) else picked)
 
 
 class PreprocessedDataset(Dataset):
     """Network inputs and targets of a preprocessed folder, held in memory as tensors."""
 
-    def __init__(self, folder: Path | str, target: str = "image", channels: tuple[str, ...] | None = None):
+    def __init__(self, folder: Path | str, target: str = "image", channels: tuple[str, ...] | None = None,
+                 keep_episodes: Callable[[np.ndarray], np.ndarray] | None = None):
+        """``keep_episodes``: a function of the episode numbers (N,) giving a boolean mask of the
+        frames to keep, applied before the images are decoded (a 5 % split loads in a fraction
+        of the time and memory)."""
         if target not in ("image", "pixels"):
             raise ValueError(f"target must be 'image' or 'pixels', not {target!r}")
         frames, classes = read_preprocessed(Path(folder))
+        episodes = frames.column("episode").to_numpy()
+        keep = np.ones(len(episodes), bool) if keep_episodes is None else np.asarray(keep_episodes(episodes), bool)
         self.target = target
         names = classes.sort_by("class_index").column("name").to_pylist()
         noise = names.index(NOISE) if NOISE in names else None
         if noise is not None and noise != len(names) - 1:
             raise SchemaError(f"{folder}: expected the noise class last in classes.parquet, found it at {noise}")
         names = names[:noise]
+        # Rows are picked by index and only those images decoded: filtering the table would
+        # copy every image blob once per filter.
         if target == "image":
-            frames = frames.filter(pc.is_valid(frames.column("image_class")))
+            image_class = frames.column("image_class").to_numpy(zero_copy_only=False)
+            labelled = ~np.isnan(image_class) if image_class.dtype.kind == "f" else np.ones(len(keep), bool)
+            keep &= labelled
             if noise is not None:
-                frames = frames.filter(pc.not_equal(frames.column("image_class"), noise))
+                keep &= np.where(labelled, image_class, -1) != noise
+            rows = np.flatnonzero(keep)
             # classifier classes are the modes only: class index - CLASS_FIRST_MODE
             self.classes = names[CLASS_FIRST_MODE:]
-            self.y = torch.as_tensor(frames.column("image_class").to_numpy() - CLASS_FIRST_MODE, dtype=torch.int64)
+            self.y = torch.as_tensor(image_class[rows].astype(np.int64) - CLASS_FIRST_MODE, dtype=torch.int64)
         else:
+            rows = np.flatnonzero(keep)
             self.classes = names
-            maps = b"".join(v.as_py() for v in frames.column("mode_map"))
-            h, w = frames.column("mode_map_shape")[0].as_py() if frames.num_rows else (1, 1)
-            y = np.frombuffer(maps, np.uint8).reshape(-1, h, w).astype(np.int64)
+            shape = tuple(frames.column("mode_map_shape")[0].as_py()) if frames.num_rows else (1, 1)
+            maps = _take_rows(fixed_size_rows(frames.column("mode_map"), "u1", shape), rows, np.empty((len(rows), *shape), np.uint8))
+            y = maps.astype(np.int64)
             if noise is not None:
                 y[y == noise] = CLASS_IGNORE
             self.y = torch.as_tensor(y)
-        self.episodes = frames.column("episode").to_numpy()
+        self.episodes = episodes[rows]
         stored = tuple(frames.column("channels")[0].as_py().split(",")) if frames.num_rows else ()
-        x = _decode_inputs(frames)
-        if channels is not None and frames.num_rows and tuple(channels) != stored:
+        if channels is not None and frames.num_rows:
             missing = [c for c in channels if c not in stored]
             if missing:
                 raise SchemaError(f"{folder}: the inputs hold channels {','.join(stored)}, not {','.join(missing)}; "
                                   "add them to preprocess.task_channels for this task and rerun preprocess")
-            x = x[:, [stored.index(c) for c in channels]]  # fancy indexing: a writable copy
-        else:
-            x = x.copy()  # the decoded buffer is read-only
         self.channels = tuple(channels) if channels is not None and frames.num_rows else stored
-        self.x = torch.from_numpy(x)
+        self.x = torch.from_numpy(_decode_inputs(frames, rows, stored, self.channels))
 
     def __len__(self) -> int:
         return len(self.y)

@@ -8,6 +8,7 @@ the time budget of ``dvc repro``.
 
 from __future__ import annotations
 
+import torch
 from torch import nn
 from torchvision.models import resnet18
 from torchvision.models.resnet import BasicBlock, conv1x1
@@ -48,9 +49,13 @@ class SlimResNet(nn.Module):
             inplanes = planes
         self.stages = nn.Sequential(*stages)
         self.head = nn.Sequential(nn.AdaptiveAvgPool2d(1), nn.Flatten(), nn.Linear(inplanes, num_classes))
+        # Channels-last (NHWC) weights and activations: oneDNN's convolutions of these narrow
+        # residual units train 1.25x faster so on a CPU (measured with bf16 autocast, 2 cores).
+        # The small CNN and the U-Net run slower so and stay contiguous (NCHW).
+        self.to(memory_format=torch.channels_last)
 
     def forward(self, x):
-        return self.head(self.stages(self.stem(x)))
+        return self.head(self.stages(self.stem(x.contiguous(memory_format=torch.channels_last))))
 
 
 @register_model("classifier")

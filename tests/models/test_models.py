@@ -10,7 +10,7 @@ import pyarrow as pa
 import pytest
 import torch
 
-from pipeline.artefacts import write_parquet
+from pipeline.artefacts import read_parquet, write_parquet
 from pipeline.errors import InputError, SchemaError
 from pipeline.provenance import Provenance
 from schemas.depth import CLASSES_V1, PREPROCESSED_V1
@@ -180,3 +180,34 @@ def test_checkpoint_of_another_preprocessing_version_is_refused(tmp_path):
     (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
     with pytest.raises(InputError, match="not a readable"):
         load_checkpoint(tmp_path / "junk.pt")
+
+
+def test_a_kept_subset_of_episodes_reads_the_same_images_as_the_whole_folder(tmp_path):
+    folder = tmp_path / "preprocessed"
+    synthetic_preprocessed(folder, 40)
+    # A second shard whose images have no image-level class (none or several judged objects).
+    second = read_parquet(folder / "shard-00000.parquet", PREPROCESSED_V1).to_pylist()
+    for row in second:
+        row["episode"] += 100
+        row["image_class"] = None if row["episode"] % 2 else row["image_class"]
+    write_parquet(folder / "shard-00001.parquet", pa.Table.from_pylist(second, schema=PREPROCESSED_V1.arrow()),
+                  PREPROCESSED_V1, Provenance("", 0, "preprocess", "test"))
+    for target in ("image", "pixels"):
+        every = PreprocessedDataset(folder, target=target, channels=("magnitude", "gx"))
+        kept = PreprocessedDataset(folder, target=target, channels=("magnitude", "gx"), keep_episodes=lambda e: e % 3 == 0)
+        mask = torch.from_numpy(every.episodes % 3 == 0)
+        assert len(kept) == int(mask.sum()) > 0 and (kept.episodes % 3 == 0).all()
+        assert torch.equal(kept.x, every.x[mask]) and torch.equal(kept.y, every.y[mask])
+    assert len(PreprocessedDataset(folder, target="image")) == 40 + 20  # the unlabelled images left out
+    assert len(PreprocessedDataset(folder, target="pixels")) == 80
+
+
+def test_an_input_of_the_wrong_size_is_named(tmp_path):
+    folder = tmp_path / "preprocessed"
+    synthetic_preprocessed(folder, 4)
+    rows = read_parquet(folder / "shard-00000.parquet", PREPROCESSED_V1).to_pylist()
+    rows[2]["input"] = rows[2]["input"][:-4]
+    write_parquet(folder / "shard-00000.parquet", pa.Table.from_pylist(rows, schema=PREPROCESSED_V1.arrow()),
+                  PREPROCESSED_V1, Provenance("", 0, "preprocess", "test"))
+    with pytest.raises(SchemaError, match=r"values of 12288 bytes expected \(<f4 \[3, 32, 32\]\), found \[12284, 12288\]"):
+        PreprocessedDataset(folder, target="image")
