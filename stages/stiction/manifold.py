@@ -38,15 +38,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Literal
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pipeline.errors import InputError, StageError
-
-if TYPE_CHECKING:
-    from scipy.optimize import OptimizeResult
+from stages.stiction.lp import LpResult, minimise
 
 #: Standard gravity (m/s^2).
 GRAVITY = 9.81
@@ -153,7 +151,13 @@ def _torque(r: FloatArray, f: FloatArray) -> FloatArray:
     """Torque of force ``f`` at offset ``r``: 3-D cross product, or planar ``tau_y``."""
     if r.shape[0] == 2:
         return np.array([r[1] * f[0] - r[0] * f[1]])
-    return np.cross(r, f)
+    return _cross(r, f)
+
+
+def _cross(a: FloatArray, b) -> FloatArray:
+    """3-D cross product of two vectors: ``np.cross`` without its 40 us of axis handling,
+    which added up to a tenth of a pile's stiction labelling."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def _cone_edges(c: ContactForce, slide: FloatArray, edges: int) -> FloatArray:
@@ -168,9 +172,9 @@ def _cone_edges(c: ContactForce, slide: FloatArray, edges: int) -> FloatArray:
         return np.array([nu + c.mu * tangent, nu - c.mu * tangent])
     a = -(slide - (slide @ nu) * nu)
     if np.linalg.norm(a) < 1e-9:  # motion along the normal: any tangent will do
-        a = np.cross(nu, [1.0, 0.0, 0.0] if abs(nu[0]) < 0.9 else [0.0, 1.0, 0.0])
+        a = _cross(nu, [1.0, 0.0, 0.0] if abs(nu[0]) < 0.9 else [0.0, 1.0, 0.0])
     a /= np.linalg.norm(a)
-    b = np.cross(nu, a)
+    b = _cross(nu, a)
     theta = 2.0 * math.pi * np.arange(edges) / edges
     return nu + c.mu * (np.outer(np.cos(theta), a) + np.outer(np.sin(theta), b))
 
@@ -209,13 +213,11 @@ def _solve(problem: StictionProblem, direction: FloatArray | None, with_torque: 
         b_ub[row] = cap
     cost = np.zeros(1 + n_lambda)
     cost[0] = -1.0
-    # Imported here: SciPy's optimisers take 0.4 s to import, and every stage process imports
-    # this module (through the pile tasks) for its dataclasses alone.
-    from scipy.optimize import linprog
 
-    def run(t_max: float | None) -> OptimizeResult:
-        return linprog(cost, A_ub=a_ub if len(bounded) else None, b_ub=b_ub if len(bounded) else None,
-                       A_eq=a_eq, b_eq=-fixed, bounds=[(0.0, t_max)] + [(0.0, None)] * n_lambda, method="highs")
+    def run(t_max: float | None) -> LpResult:
+        upper = np.full(1 + n_lambda, np.inf)
+        upper[0] = np.inf if t_max is None else t_max
+        return minimise(cost, a_eq, -fixed, a_ub, b_ub, np.zeros(1 + n_lambda), upper)
 
     if direction is None:
         return 0.0 if run(0.0).status == 0 else -1.0
@@ -236,7 +238,7 @@ def _solve(problem: StictionProblem, direction: FloatArray | None, with_torque: 
             # sliding: it breaks free at once.
             return 0.0
     if res.status != 0:
-        raise StageError(f"stiction linear programme failed: {res.message}")
+        raise StageError(f"stiction linear programme failed: HiGHS status {res.status} (lp.py)")
     return max(0.0, float(res.x[0]))
 
 
