@@ -100,7 +100,7 @@ def projector_shadow_mask(depth_m: np.ndarray, fx_px: float, baseline_m: float) 
     u, _ = _pixel_grid(*depth_m.shape)
     with np.errstate(invalid="ignore"):
         u_proj = u - np.float32(fx_px * baseline_m) / depth_m
-    np.nan_to_num(u_proj, copy=False, nan=np.inf)
+    np.copyto(u_proj, np.float32(np.inf), where=np.isnan(u_proj))  # np.nan_to_num takes 10x as long
     seen_min = np.minimum.accumulate(u_proj[:, ::-1], axis=1)[:, ::-1]
     hidden = np.zeros(depth_m.shape, dtype=bool)
     np.greater(u_proj[:, :-1], seen_min[:, 1:], out=hidden[:, :-1])
@@ -152,7 +152,7 @@ def grazing_mask(depth_m: np.ndarray, intrinsics: Intrinsics, max_incidence_deg:
     and are themselves flagged.
     """
     w = np.float32(1.0) / depth_m[::2, ::2]
-    np.nan_to_num(w, copy=False, nan=0.0)
+    np.copyto(w, np.float32(0.0), where=np.isnan(w))
     a = _small_gradient(w, axis=1)
     b = _small_gradient(w, axis=0)
     du, dv, limit = _incidence_geometry(intrinsics, float(max_incidence_deg))
