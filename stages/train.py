@@ -181,6 +181,9 @@ def run(ctx: StageContext) -> dict[str, Any]:
         raise StageError(f"{folder}: the {params.validation_share:.0%} split leaves one side empty ({len(data)} images)")
     spec = InputSpec(channels=data.channels, height=data.x.shape[-2], width=data.x.shape[-1])
     kwargs = spec_of_run.model_kwargs
+    # The initial weights come from torch's global generator, which this torch seeds anew in
+    # every process: seeded here, a rerun gives the same model and train.seed picks another.
+    torch.manual_seed(params.seed)
     model = create_model(name, num_classes=len(data.classes), input_spec=spec, **kwargs)
     precision = params.precision if params.precision != "auto" else ("bf16" if native_bf16(device) else "fp32")
     config = TrainConfig(spec_of_run.epochs or params.epochs, params.batch_size, params.learning_rate, params.weight_decay, params.patience,

@@ -211,3 +211,20 @@ def test_an_input_of_the_wrong_size_is_named(tmp_path):
                   PREPROCESSED_V1, Provenance("", 0, "preprocess", "test"))
     with pytest.raises(SchemaError, match=r"values of 12288 bytes expected \(<f4 \[3, 32, 32\]\), found \[12284, 12288\]"):
         PreprocessedDataset(folder, target="image")
+
+
+def test_training_twice_gives_the_same_model_and_another_seed_another(synthetic_root, outcome):
+    task = "cuboid_placement_single"
+    common = ["--root", synthetic_root, "--set", "train.epochs=2", "--set", "train.validation_share=0.2",
+              "--set", "train.threads=1", "--set", "train.batch_size=32", "--set", "train.device=cpu"]
+    checkpoint = synthetic_root / "models" / task / "model.pt"
+
+    def weights(*extra):
+        torch.rand(7)  # whatever the global generator did before, the stage seeds it
+        assert outcome("run", "train", "--task", task, *common, *extra) == 0
+        return torch.load(checkpoint, map_location="cpu", weights_only=True)["state_dict"]
+
+    first, second, other = weights(), weights(), weights("--set", "train.seed=1")
+    assert first.keys() == second.keys()
+    assert all(torch.equal(first[k], second[k]) for k in first)
+    assert not all(torch.equal(first[k], other[k]) for k in first)
