@@ -294,6 +294,48 @@ stages:
             y: actual
             cache: false
 
+  # Ensembles (params.yaml train.ensembles): a task's trained classifiers, probabilities averaged.
+  # dvc.yaml cannot list each ensemble's members, so it depends on all of the task's models.
+  ensemble:
+    foreach: ${train.ensembles}
+    do:
+      cmd: outcome run ensemble --task ${item.task} --variant ${key}
+      deps:
+        - models/${item.task}/model.pt
+        - models/${item.task}/variants
+        - stages/ensemble.py
+        - stages/models
+      params:
+        - train.ensembles.${key}
+      outs:
+        - models/${item.task}/ensembles/${key}/model.pt
+
+  evaluate_ensemble:
+    foreach: ${train.ensembles}
+    do:
+      cmd: outcome run evaluate --task ${item.task} --variant ${key}
+      deps:
+        - models/${item.task}/ensembles/${key}/model.pt
+        - datasets/${item.task}/preprocessed
+        - datasets/${item.task}/preprocessed_robust
+        - stages/evaluate.py
+        - stages/models
+      params:
+        - evaluate.presence_min_pixels
+        - evaluate.timing_runs
+      outs:
+        - models/${item.task}/ensembles/${key}/MODEL_CARD.md:
+            cache: false
+      metrics:
+        - models/${item.task}/ensembles/${key}/metrics.json:
+            cache: false
+      plots:
+        - models/${item.task}/ensembles/${key}/confusion.csv:
+            template: confusion
+            x: predicted
+            y: actual
+            cache: false
+
   # Pile stiction labels (SPEC B): one task, so no foreach.
   simulate_piles:
     cmd: outcome run simulate --task piles

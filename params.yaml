@@ -250,6 +250,8 @@ train:                       # outcome models (stages/models: outcome list shows
     clutter_placement_resnet: {task: clutter_placement, model: resnet_slim, channels: [gx, gy, magnitude, change], epochs: 6}
     stacking_resnet: {task: stacking, model: resnet_slim, channels: [gx, gy, magnitude, change], epochs: 6}
     stacking_raw_depth: {task: stacking, model: cnn_small, channels: [gx, gy, depth, change]}   # SPEC A6's variant
+  ensembles:                 # trained classifiers of a task averaged into one: models/<task>/ensembles/<name>/
+    stacking_ensemble: {task: stacking, members: [stacking, stacking_raw_depth, stacking_resnet]}
   epochs: 12
   task_epochs:               # task -> epochs instead: the YCB tasks' models still improve after 12
     clutter_placement: 20

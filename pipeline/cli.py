@@ -40,7 +40,8 @@ def _parser() -> argparse.ArgumentParser:
                      help="override a params.yaml value by its dotted key, e.g. tasks.cuboid_placement.episodes=100 "
                           "(repeatable; VALUE is YAML)")
     run.add_argument("--variant", default=None, metavar="NAME",
-                     help="train or evaluate the model variant NAME of train.variants instead of the task's own model")
+                     help="train or evaluate the model variant NAME of train.variants instead of the task's own model; "
+                          "assemble (stage ensemble) or evaluate the ensemble NAME of train.ensembles")
     run.add_argument("--workers", type=int, default=None,
                      help="dask worker processes of the local cluster (default: one per core; 0: run in this process)")
     run.add_argument("--scheduler", default=None, metavar="ADDRESS",
@@ -97,7 +98,7 @@ def _run_stage(args: argparse.Namespace, console: Console) -> None:
     if stage.needs_task and not args.task:
         raise FactoryError(f"stage {stage.name!r} needs --task TASK (see 'outcome list')")
     if args.variant and not stage.takes_variant:
-        raise FactoryError(f"stage {stage.name!r} takes no --variant (train and evaluate do)")
+        raise FactoryError(f"stage {stage.name!r} takes no --variant (train, evaluate and ensemble do)")
     params = load_project_params(args.params or root / "params.yaml", args.overrides)
     if args.task:
         from stages.config import task_params

@@ -64,5 +64,9 @@ class TaskPaths:
         """Where the model variant ``variant`` of this task lives (``train.variants``)."""
         return self.models_dir / "variants" / variant
 
+    def ensemble_dir(self, ensemble: str) -> Path:
+        """Where the ensemble ``ensemble`` of this task's models lives (``train.ensembles``)."""
+        return self.models_dir / "ensembles" / ensemble
+
     def shard(self, index: int) -> Path:
         return self.episodes_dir / f"shard-{index:05d}.mcap"

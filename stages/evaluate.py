@@ -5,7 +5,8 @@ and, when present, the second synthetic test set ``datasets/<task>/preprocessed_
 rendered with other seeds for the camera pose and the sensor noise, a first check of
 robustness to viewpoint and noise. Writes ``models/<task>/metrics.json`` (DVC metrics),
 ``models/<task>/confusion.csv`` (DVC confusion plot) and ``models/<task>/MODEL_CARD.md``;
-with ``--variant NAME``, the same files of ``models/<task>/variants/<NAME>/``.
+with ``--variant NAME``, the same files of ``models/<task>/variants/<NAME>/`` (or, for an
+ensemble of ``train.ensembles``, ``models/<task>/ensembles/<NAME>/``).
 
 Classifiers: top-1 and balanced accuracy, per-mode precision, recall, F1. Segmenters:
 presence/absence accuracy (SPEC A7), mean IoU, pixel accuracy and per-class pixel scores.
@@ -77,6 +78,11 @@ def score(model, meta: dict, data, params: EvaluateParams) -> dict:
     return scores
 
 
+def _members(members: list[dict]) -> str:
+    """``name (model), ...`` of an ensemble's members."""
+    return ", ".join(f"{m['name']} ({m['model']})" for m in members)
+
+
 def _card(task: str, meta: dict, metrics: dict) -> str:
     val, robust = metrics["validation"], metrics.get("robust")
     headline = ("top-1 accuracy", "top1_accuracy") if meta["kind"] == "classifier" else ("presence/absence accuracy", "presence_accuracy")
@@ -89,7 +95,8 @@ def _card(task: str, meta: dict, metrics: dict) -> str:
         f"- data: {', '.join(f'{k} (sha256 {v[:12]})' for k, v in meta['data'].items())}",
         f"- images: {meta['images']['train']} train, {meta['images']['validation']} validation (by episode)",
         f"- params hash: {meta['params_hash']}; code {meta['package_version']} at {meta['git_revision']}",
-        f"- best epoch {meta['best_epoch']}, training {meta['train_images_per_s']} images/s",
+        (f"- the mean probabilities of {_members(meta['ensemble'])}" if meta.get("ensemble")
+         else f"- best epoch {meta['best_epoch']}, training {meta['train_images_per_s']} images/s"),
         "", "## Scores", "",
         f"- validation {headline[0]}: {val[headline[1]]:.4f} ({val['images']} images)",
     ]
@@ -104,9 +111,9 @@ def run(ctx: StageContext) -> dict[str, Any]:
     from stages.models.checkpoint import load_checkpoint
     from stages.models.data import PreprocessedDataset
     from stages.models.split import validation_mask
-    from stages.train import PREPROCESSED, model_run
+    from stages.train import PREPROCESSED, scored_model_dir
 
-    out = model_run(ctx).out_dir
+    out = scored_model_dir(ctx)
     model, meta = load_checkpoint(out / "model.pt")
     target = "image" if meta["kind"] == "classifier" else "pixels"
     channels = tuple(meta["input_spec"]["channels"])

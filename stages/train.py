@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from pipeline.artefacts import atomic_path, read_parquet
 from pipeline.errors import ConfigError, StageError
@@ -55,6 +55,13 @@ class ModelVariant(Section):
     channels: tuple[Channel, ...] = Field(SOBEL_INPUT, description="input channels, a subset of the task's preprocessed ones")
     model_kwargs: dict[str, Any] = Field({}, description="keyword arguments of the model builder")
     epochs: int | None = Field(None, ge=1, le=1000, description="train.epochs for this model (default: train.epochs)")
+
+
+class ModelEnsemble(Section):
+    """One entry of ``train.ensembles``: trained classifiers of a task whose probabilities are averaged."""
+
+    task: str = Field(description="the task whose models it combines")
+    members: tuple[str, ...] = Field(min_length=2, description="the task's own model (its task name) and variants of it")
 
 
 class TrainParams(Section):
@@ -88,6 +95,22 @@ class TrainParams(Section):
     aux_features: dict[str, tuple[str, ...]] = Field(
         {}, description="task -> outcome features its classifiers also regress while training (stages/models/auxiliary.py)")
     aux_weight: float = Field(1.0, ge=0.0, le=100.0, description="weight of that regression loss beside the cross-entropy")
+    ensembles: dict[str, ModelEnsemble] = Field(
+        {}, description="name -> trained classifiers of a task averaged into one (stages/ensemble.py: models/<task>/ensembles/<name>/)")
+
+    @model_validator(mode="after")
+    def _ensemble_members(self) -> "TrainParams":
+        for name, ensemble in self.ensembles.items():
+            if name in self.variants:
+                raise ValueError(f"ensembles.{name}: the name is a variant's too; give the ensemble another")
+            for member in ensemble.members:
+                variant = self.variants.get(member)
+                if member != ensemble.task and (variant is None or variant.task != ensemble.task):
+                    raise ValueError(f"ensembles.{name}.members: {member!r} is neither {ensemble.task!r} (the task's own "
+                                     f"model) nor a variant of it in train.variants")
+            if len(set(ensemble.members)) != len(ensemble.members):
+                raise ValueError(f"ensembles.{name}.members: {list(ensemble.members)} names a model twice")
+        return self
 
 
 SECTIONS.add(STAGE, TrainParams)
@@ -107,7 +130,17 @@ def chosen_model(params: TrainParams, task: str) -> str:
     if task not in params.models:
         raise ConfigError(f"train.models has no entry for task {task!r}; set train.models.{task}=MODEL "
                           f"(models: {', '.join(MODELS.names())})")
-    return MODELS.get(params.models[task]) and params.models[task]
+    return trainable(params.models[task], f"train.models.{task}")
+
+
+def trainable(name: str, key: str) -> str:
+    """``name`` if it is a registered model that trains; an assembled one (an ensemble) is a ConfigError."""
+    from stages.models import MODELS
+
+    if MODELS.get(name).assembled:
+        raise ConfigError(f"{key} = {name!r}: that model is assembled from trained models by the ensemble stage "
+                          "(train.ensembles), it cannot be trained")
+    return name
 
 
 @dataclass(frozen=True)
@@ -124,8 +157,6 @@ class ModelRun:
 
 def model_run(ctx: StageContext) -> ModelRun:
     """The task's own model, or the variant ``ctx.variant``; a variant of another task is an error."""
-    from stages.models import MODELS
-
     params: TrainParams = ctx.params.train
     if ctx.variant is None:
         channels = tuple(params.task_channels.get(ctx.task, params.channels))
@@ -134,12 +165,24 @@ def model_run(ctx: StageContext) -> ModelRun:
     variant = params.variants.get(ctx.variant)
     if variant is None:
         known = ", ".join(sorted(params.variants)) or "none"
-        raise ConfigError(f"--variant {ctx.variant!r}: not in train.variants (defined: {known})")
+        hint = f"; {ctx.variant!r} is an ensemble: outcome run ensemble" if ctx.variant in params.ensembles else ""
+        raise ConfigError(f"--variant {ctx.variant!r}: not in train.variants (defined: {known}){hint}")
     if variant.task != ctx.task:
         raise ConfigError(f"--variant {ctx.variant!r} is a model of task {variant.task!r}, not {ctx.task!r}")
-    MODELS.get(variant.model)  # an unknown model name fails here, naming the registered ones
+    trainable(variant.model, f"train.variants.{ctx.variant}.model")  # an unknown name fails here, naming the registered ones
     return ModelRun(variant.model, tuple(variant.channels), variant.model_kwargs,
                     ctx.paths.variant_dir(ctx.variant), ctx.variant, variant.epochs or params.task_epochs.get(ctx.task))
+
+
+def scored_model_dir(ctx: StageContext) -> Path:
+    """The folder of the model that ``--variant`` names for evaluate: the task's own model, a
+    variant's or an ensemble's (``train.ensembles``)."""
+    ensemble = ctx.params.train.ensembles.get(ctx.variant) if ctx.variant else None
+    if ensemble is None:
+        return model_run(ctx).out_dir
+    if ensemble.task != ctx.task:
+        raise ConfigError(f"--variant {ctx.variant!r} is an ensemble of task {ensemble.task!r}, not {ctx.task!r}")
+    return ctx.paths.ensemble_dir(ctx.variant)
 
 
 def auxiliary_of(ctx: StageContext, data: PreprocessedDataset, train: np.ndarray) -> AuxiliaryTargets | None:

@@ -59,6 +59,8 @@ def test_dvc_repro_builds_the_pipeline_from_params(tmp_path):
     for variant in params["train"]["variants"]:  # every model variant trained and scored beside its task's model
         task = params["train"]["variants"][variant]["task"]
         assert (TaskPaths(tmp_path, task).variant_dir(variant) / "metrics.json").exists(), variant
+    for name, ensemble in params["train"]["ensembles"].items():  # and every ensemble of them
+        assert (TaskPaths(tmp_path, ensemble["task"]).ensemble_dir(name) / "metrics.json").exists(), name
     again = _dvc(tmp_path, "repro")
     assert again.returncode == 0 and "didn't change" in again.stdout
     # A parameter change re-runs exactly the stages that depend on it.
@@ -115,12 +117,14 @@ def test_dvc_yaml_outs_are_the_stage_paths():
         }.get(name)
         if name == "train_variant":
             expected = [paths.variant_dir(_variants_of(stage)[0]) / "model.pt"]
+        if name == "ensemble":
+            expected = [paths.ensemble_dir(_variants_of(stage)[0]) / "model.pt"]
         if expected is None:
             continue
         outs = [REPO / str(next(iter(o)) if isinstance(o, dict) else o) for o in stage["outs"]]
         assert outs == expected, name
-        if name == "train_variant":
-            assert stage["cmd"] == f"outcome run train --task {task} --variant {_variants_of(stage)[0]}"
+        if name in ("train_variant", "ensemble"):
+            assert stage["cmd"] == f"outcome run {name.removesuffix('_variant')} --task {task} --variant {_variants_of(stage)[0]}"
         else:
             assert stage["cmd"] == f"outcome run {name} --task {task}"
         checked += 1

@@ -56,12 +56,13 @@ class ModelEntry:
     builder: Callable[..., nn.Module]
     kind: str
     doc: str
+    assembled: bool = False  # built from trained models (an ensemble), never trained itself
 
 
 MODELS: Registry[ModelEntry] = Registry("model")
 
 # The modules that define architectures; importing each registers its builders.
-ARCHITECTURES = ("stages.models.resnet", "stages.models.segmenter", "stages.models.small_cnn")
+ARCHITECTURES = ("stages.models.ensemble", "stages.models.resnet", "stages.models.segmenter", "stages.models.small_cnn")
 
 
 def load_architectures() -> Registry[ModelEntry]:
@@ -71,13 +72,15 @@ def load_architectures() -> Registry[ModelEntry]:
     return MODELS
 
 
-def register_model(kind: str) -> Callable[[Callable[..., nn.Module]], Callable[..., nn.Module]]:
-    """Register a builder ``fn(num_classes, input_spec, **kwargs) -> nn.Module`` under its name."""
+def register_model(kind: str, assembled: bool = False) -> Callable[[Callable[..., nn.Module]], Callable[..., nn.Module]]:
+    """Register a builder ``fn(num_classes, input_spec, **kwargs) -> nn.Module`` under its name;
+    ``assembled``: a model made of trained models (:mod:`stages.models.ensemble`), which the
+    train stage refuses."""
     if kind not in KINDS:
         raise ValueError(f"model kind must be one of {KINDS}, not {kind!r}")
 
     def decorate(builder: Callable[..., nn.Module]) -> Callable[..., nn.Module]:
-        MODELS.add(builder.__name__, ModelEntry(builder, kind, (builder.__doc__ or "").strip().split("\n")[0]))
+        MODELS.add(builder.__name__, ModelEntry(builder, kind, (builder.__doc__ or "").strip().split("\n")[0], assembled))
         return builder
 
     return decorate
@@ -93,6 +96,8 @@ def create_model(name: str, num_classes: int, input_spec: InputSpec | None = Non
     return model
 
 
-def list_models(kind: str | None = None) -> list[str]:
+def list_models(kind: str | None = None, trainable: bool = False) -> list[str]:
+    """Registered model names, of ``kind`` if given; ``trainable``: without the assembled ones."""
     models = load_architectures()
-    return [n for n in models.names() if kind is None or models.get(n).kind == kind]
+    return [n for n in models.names() if (kind is None or models.get(n).kind == kind)
+            and not (trainable and models.get(n).assembled)]

@@ -24,7 +24,7 @@ from tests.conftest import write_params
 MODES = ["success", "inside-above-rim", "outside-below-rim"]
 
 
-@pytest.mark.parametrize("name", list_models())
+@pytest.mark.parametrize("name", list_models(trainable=True))
 def test_every_registered_model_runs_on_its_input_spec(name):
     spec = InputSpec(height=64, width=64)
     model = create_model(name, num_classes=4, input_spec=spec).eval()
@@ -140,14 +140,14 @@ def test_a_model_variant_trains_on_its_channels_into_a_folder_of_its_own(tmp_pat
     synthetic_preprocessed(tmp_path / "datasets" / task / "preprocessed", 300, channels=("gx", "gy", "magnitude", "depth"),
                            signal=("depth",))
     variants = f"train.variants={{raw: {{task: {task}, model: cnn_small, channels: [gx, gy, depth]}}}}"
-    common = ["--root", tmp_path, "--set", variants, "--set", "train.epochs=10", "--set", "train.validation_share=0.2",
-              "--set", "train.threads=1", "--set", "train.learning_rate=0.01", "--set", "train.batch_size=32"]
+    common = ["--root", tmp_path, "--set", variants, "--set", "train.ensembles={}", "--set", "train.epochs=10",
+              "--set", "train.validation_share=0.2", "--set", "train.threads=1", "--set", "train.learning_rate=0.01", "--set", "train.batch_size=32"]
     assert outcome("run", "train", "--task", task, "--variant", "raw", *common) == 0
     folder = tmp_path / "models" / task / "variants" / "raw"
     payload = torch.load(folder / "model.pt", map_location="cpu", weights_only=True)
     assert payload["input_spec"]["channels"] == ["gx", "gy", "depth"] and payload["variant"] == "raw"
     assert not (tmp_path / "models" / task / "model.pt").exists()  # the task's own model is untouched
-    assert outcome("run", "evaluate", "--task", task, "--variant", "raw", "--root", tmp_path, "--set", variants) == 0
+    assert outcome("run", "evaluate", "--task", task, "--variant", "raw", *common[:6]) == 0
     metrics = json.loads((folder / "metrics.json").read_text())
     assert metrics["variant"] == "raw" and metrics["input_channels"] == ["gx", "gy", "depth"]
     assert metrics["validation"]["top1_accuracy"] >= 0.95
