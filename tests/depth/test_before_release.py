@@ -129,6 +129,16 @@ def test_predict_needs_and_uses_the_image_before(ycb_root, tmp_path, capsys):
     result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert set(result["probabilities"]) == {"success", "failure"}  # no modes stage here: the instructor's classes
     assert math.isclose(sum(result["probabilities"].values()), 1.0, rel_tol=1e-5)
+    # An ensemble with the raw-depth variant predicts alike from the union of their channels.
+    quick = ("--set", "train.epochs=1", "--set", "train.validation_share=0.3")
+    assert run(ycb_root, "train", task, "--variant", "stacking_raw_depth", *quick) == 0
+    pair = ("--set", f"train.ensembles={{pair: {{task: {task}, members: [{task}, stacking_raw_depth]}}}}")
+    assert run(ycb_root, "ensemble", task, "--variant", "pair", *pair) == 0
+    ensemble = ycb_root / "models" / task / "ensembles" / "pair" / "model.pt"
+    assert main(["predict", str(ensemble), str(after), "--before", str(before), "--root", str(ycb_root), "--json"]) == 0
+    together = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert set(together["probabilities"]) == {"success", "failure"}
+    assert math.isclose(sum(together["probabilities"].values()), 1.0, rel_tol=1e-5)
     # The same pair twice: the change channel of an image against itself is all zero.
     meta = {"task": task, "input_spec": {"channels": ["gx", "gy", "magnitude", "change"]},
             "plane_removal": {"enabled": False}, "preprocess": {"bitmap": {}}}
