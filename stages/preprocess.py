@@ -38,6 +38,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from pydantic import Field, ValidationError, field_validator, model_validator
 
+from pipeline.arrays import row_views
 from pipeline.artefacts import check_schema, read_parquet, read_provenance, staged_dir, write_parquet
 from pipeline.errors import ConfigError, SchemaError
 from pipeline.mcap_io import write_bytes_atomic
@@ -192,29 +193,6 @@ def _lut(object_classes: tuple[int, ...]) -> np.ndarray:
     return lut
 
 
-def _images(column: pa.ChunkedArray, dtype: str, shape: tuple[int, int], nullable: bool = False) -> list[np.ndarray | None]:
-    """Zero-copy numpy views of a binary column's images, chunk by chunk (no copies, no bytes);
-    with ``nullable``, None for a null entry."""
-    size = np.dtype(dtype).itemsize * shape[0] * shape[1]
-    images: list[np.ndarray | None] = []
-    for chunk in column.chunks:
-        if chunk.null_count == len(chunk):  # e.g. no frame before the release: no data buffer either
-            if not nullable:
-                raise SchemaError(f"{column.type} column: expected images, found nulls")
-            images.extend([None] * len(chunk))
-            continue
-        offsets = np.frombuffer(chunk.buffers()[1], dtype=np.int32)[chunk.offset:chunk.offset + len(chunk) + 1]
-        lengths = np.diff(offsets)
-        valid = chunk.is_valid().to_numpy(zero_copy_only=False)
-        if np.any(lengths[valid] != size) or (not nullable and not valid.all()):
-            raise SchemaError(f"{column.type} column: expected every image to be {shape[0]}x{shape[1]} {dtype}, "
-                              "found images of other sizes or none")
-        data = chunk.buffers()[2]
-        images.extend(np.frombuffer(data, dtype=dtype, count=shape[0] * shape[1], offset=int(o)).reshape(shape) if ok
-                      else None for o, ok in zip(offsets[:-1], valid))
-    return images
-
-
 def preprocess_shard(shard: DepthShard, bitmap: BitmapParams, channels: tuple[str, ...],
                      class_names: tuple[str, ...], provenance: Provenance) -> tuple[bytes, dict[str, Any]]:
     """Preprocess one frames file on a worker: its Parquet bytes and its counts."""
@@ -225,9 +203,9 @@ def preprocess_shard(shard: DepthShard, bitmap: BitmapParams, channels: tuple[st
     shape = (frames[0]["height"], frames[0]["width"]) if frames else (0, 0)
     # Views of every frame, flagged ones included: skipping them costs nothing, while
     # filtering the table first would copy every image.
-    depths = _images(table.column("depth_mm"), "<u2", shape)
-    masks = _images(table.column("mask"), "u1", shape)
-    befores = _images(table.column("before_depth_mm"), "<u2", shape, nullable=True)
+    depths = row_views(table.column("depth_mm"), "<u2", shape)
+    masks = row_views(table.column("mask"), "u1", shape)
+    befores = row_views(table.column("before_depth_mm"), "<u2", shape, nullable=True)
     classes = dict(shard.classes)
     rows = []
     for frame, depth_mm, mask, before_mm in zip(frames, depths, masks, befores):

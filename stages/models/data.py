@@ -24,6 +24,7 @@ import pyarrow as pa
 import torch
 from torch.utils.data import Dataset
 
+from pipeline.arrays import chunk_views
 from pipeline.artefacts import read_parquet
 from pipeline.errors import SchemaError
 from schemas.depth import CLASS_FIRST_MODE, CLASS_IGNORE, CLASSES_V1, PREPROCESSED_V1
@@ -40,30 +41,6 @@ def read_preprocessed(folder: Path) -> tuple[pa.Table, pa.Table]:
         raise SchemaError(f"{folder}: no preprocessed shards; run the preprocess stage first")
     frames = pa.concat_tables([read_parquet(p, PREPROCESSED_V1) for p in shards])
     return frames, read_parquet(folder / CLASSES_FILE, CLASSES_V1)
-
-
-def fixed_size_rows(column: pa.ChunkedArray, dtype: str, shape: tuple[int, ...]) -> list[np.ndarray]:
-    """Read-only views (rows, *shape) of a binary column whose every value is one ``shape``
-    array of ``dtype``, one view per chunk, straight from Arrow's value buffer.
-
-    Joining ``v.as_py()`` of every row instead made a Python bytes object per image: about
-    17 s for clutter's 1.6 GB of inputs, against 4 s to read the Parquet files.
-    """
-    size = int(np.prod(shape)) * np.dtype(dtype).itemsize
-    views = []
-    for chunk in column.chunks:
-        if len(chunk) == 0:
-            continue
-        if chunk.null_count:
-            raise SchemaError(f"{chunk.null_count} null values in a column of {dtype} {list(shape)} arrays")
-        offsets_type = np.int64 if pa.types.is_large_binary(chunk.type) else np.int32
-        offsets = np.frombuffer(chunk.buffers()[1], offsets_type)[chunk.offset : chunk.offset + len(chunk) + 1]
-        sizes = np.diff(offsets)
-        if np.any(sizes != size):
-            raise SchemaError(f"values of {size} bytes expected ({dtype} {list(shape)}), found {sorted(set(sizes.tolist()))[:5]}")
-        data = np.frombuffer(chunk.buffers()[2], np.uint8)[offsets[0] : offsets[-1]]
-        views.append(data.view(dtype).reshape(len(chunk), *shape))
-    return views
 
 
 def _take_rows(views: list[np.ndarray], rows: np.ndarray, out: np.ndarray, axis1: list[int] | None = None) -> np.ndarray:
@@ -93,7 +70,7 @@ def _decode_inputs(frames: pa.Table, rows: np.ndarray, stored: tuple[str, ...], 
         return np.zeros((0, 3, 1, 1), "<f4")
     _, height, width = shapes[0]
     out = np.empty((len(rows), len(channels), height, width), "<f4")
-    views = fixed_size_rows(frames.column("input"), "<f4", tuple(shapes[0]))
+    views = chunk_views(frames.column("input"), "<f4", tuple(shapes[0]))
     picked = [stored.index(c) for c in channels]
     return _take_rows(views, rows, out, None if picked == list(range(len(stored))) else picked)
 
@@ -133,7 +110,7 @@ class PreprocessedDataset(Dataset):
             rows = np.flatnonzero(keep)
             self.classes = names
             shape = tuple(frames.column("mode_map_shape")[0].as_py()) if frames.num_rows else (1, 1)
-            maps = _take_rows(fixed_size_rows(frames.column("mode_map"), "u1", shape), rows, np.empty((len(rows), *shape), np.uint8))
+            maps = _take_rows(chunk_views(frames.column("mode_map"), "u1", shape), rows, np.empty((len(rows), *shape), np.uint8))
             y = maps.astype(np.int64)
             if noise is not None:
                 y[y == noise] = CLASS_IGNORE
