@@ -5,8 +5,8 @@ model (named by the task) or one of its variants (``models/<task>/model.pt``,
 ``models/<task>/variants/<variant>/model.pt``). Output:
 ``models/<task>/ensembles/<NAME>/model.pt``, one checkpoint of the registered ``ensemble``
 model (:mod:`stages.models.ensemble`) that holds the members' weights. Nothing is trained:
-the members must share the classes, the image size, the preprocessing and the validation
-split, which the stage checks. ``evaluate --variant NAME`` scores it and ``outcome predict``
+the members must share the classes, the preprocessed images (by digest), the bitmap and
+crop, the image size and the validation split, which the stage checks. ``evaluate --variant NAME`` scores it and ``outcome predict``
 uses it like any other model.
 
 Independent models err on different images, so their mean is often right where one of
@@ -28,7 +28,7 @@ STAGE = "ensemble"
 # Checkpoint entries that every member must agree on, and what disagreeing would break.
 SHARED = {
     "classes": "the classes",
-    "preprocess": "the preprocessing (bitmap, crop, channels)",
+    "data": "the preprocessed images (their digest)",
     "plane_removal": "the ground-plane removal",
     "intrinsics": "the camera intrinsics",
 }
@@ -49,6 +49,8 @@ def _check_agreement(names: list[str], metas: list[dict[str, Any]]) -> None:
             if meta.get(key) != meta0.get(key):
                 raise StageError(f"ensemble members {first!r} and {name!r} differ in {what} ({key}); retrain them "
                                  "from the same preprocessed images")
+        if meta["preprocess"]["bitmap"] != meta0["preprocess"]["bitmap"]:  # what outcome predict rebuilds
+            raise StageError(f"ensemble members {first!r} and {name!r} differ in the bitmap and crop (preprocess.bitmap)")
         size = [(m["input_spec"]["height"], m["input_spec"]["width"]) for m in (meta0, meta)]
         if size[0] != size[1]:
             raise StageError(f"ensemble members {first!r} and {name!r} read images of {size[0]} and {size[1]} px")

@@ -70,7 +70,8 @@ def test_an_ensemble_of_a_missing_member_says_which_to_train(tmp_path, outcome, 
 
 
 def _meta(**changes) -> dict:
-    meta = {"kind": "classifier", "classes": ["success", "a"], "preprocess": {"bitmap": 1}, "plane_removal": {},
+    meta = {"kind": "classifier", "classes": ["success", "a"], "data": {"preprocessed": "ab12"},
+            "preprocess": {"bitmap": {"bit_depth": 8}, "task_channels": {}}, "plane_removal": {},
             "intrinsics": {"fx": 580.0}, "input_spec": {"height": 128, "width": 128},
             "params": {"validation_share": 0.05, "split_seed": 0}}
     return {**meta, **changes}
@@ -78,7 +79,8 @@ def _meta(**changes) -> dict:
 
 @pytest.mark.parametrize("changes, message", [
     ({"classes": ["success", "b"]}, "differ in the classes"),
-    ({"preprocess": {"bitmap": 2}}, "differ in the preprocessing"),
+    ({"data": {"preprocessed": "cd34"}}, "differ in the preprocessed images"),
+    ({"preprocess": {"bitmap": {"bit_depth": 16}, "task_channels": {}}}, "differ in the bitmap and crop"),
     ({"input_spec": {"height": 64, "width": 64}}, "read images of (128, 128) and (64, 64) px"),
     ({"params": {"validation_share": 0.1, "split_seed": 0}}, "trained on other splits"),
     ({"kind": "segmenter"}, "is a segmenter"),
@@ -87,6 +89,11 @@ def test_members_that_disagree_are_refused_naming_both(changes, message):
     with pytest.raises(StageError, match="'one'|'two'") as error:
         _check_agreement(["one", "two"], [_meta(), _meta(**changes)])
     assert message in str(error.value)
+
+
+def test_members_from_the_same_images_agree_whatever_other_tasks_preprocess():
+    other_channels = _meta(preprocess={"bitmap": {"bit_depth": 8}, "task_channels": {"stacking": ["depth"]}})
+    _check_agreement(["one", "two"], [_meta(), other_channels])
 
 
 def test_ensemble_params_name_the_bad_member():
