@@ -24,7 +24,8 @@ from stages.config import load_project_params
 from stages.depth.raycast import geom_labels
 from stages.tasks import TASKS
 from stages.tasks.physics import PhysicsParams
-from stages.tasks.stacking import StackingParams, StackScene, rest_axis_of, simulate_scene, stacking_features
+from stages.tasks.stacking import StackingParams, StackScene, simulate_scene, stacking_features
+from stages.tasks.stacking_geometry import rest_axis_of
 from stages.tasks.ycb import load_asset
 from tests.conftest import write_params
 

@@ -21,7 +21,7 @@ from stages.tasks.physics import PhysicsParams, free_joint_addresses, pose_at_re
 from stages.tasks.ycb import YcbAsset, add_box_body, load_asset, resolve_assets_dir
 
 if TYPE_CHECKING:
-    from stages.tasks.stacking import StackingParams
+    from stages.tasks.stacking_scene import StackingParams
 
 STACK_RGBA = (0.6, 0.6, 0.6, 1.0)
 PLACED_RGBA = (0.25, 0.5, 0.85, 1.0)
