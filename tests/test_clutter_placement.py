@@ -24,6 +24,7 @@ from stages.depth.raycast import geom_labels
 from stages.tasks import TASKS
 from stages.tasks import clutter_models
 from stages.tasks import clutter_placement as cp
+from stages.tasks.clutter_scene import YCB_BIN
 from stages.tasks.container import CONTAINER_PARTS, Container
 from stages.tasks.physics import PhysicsParams
 from tests.conftest import REPO, write_params
@@ -42,7 +43,7 @@ def _params(**overrides) -> cp.ClutterPlacementParams:
 def _scene(offset_xy=(0.0, 0.0), euler=(math.pi / 2, 0.0, 0.0), scale=(1.0, 1.0, 1.0), clutter=(), clutter_offsets=(),
            ) -> cp.ClutterScene:
     """A hand-built scene: the bin at (0.3, -0.2) yawed 0.4 rad, the bottle lying (default) above ``offset_xy``."""
-    nominal = cp.YCB_BIN
+    nominal = YCB_BIN
     container = Container(0.3, -0.2, 0.4, nominal.inner_x_m * scale[0], nominal.inner_y_m * scale[1],
                           nominal.height_m * scale[2], nominal.wall_m)
     offsets = np.array([offset_xy, *clutter_offsets], dtype=float).reshape(-1, 2)
@@ -124,7 +125,7 @@ def test_runtime_bin_scale_moves_its_collisions():
         mujoco.mj_collision(pool.model, pool.data)
         return any(wall_px in (int(k.geom1), int(k.geom2)) for k in pool.data.contact[: pool.data.ncon])
 
-    compiled_x = 1.3 * cp.YCB_BIN.inner_x_m / 2 + cp.YCB_BIN.wall_m / 2
+    compiled_x = 1.3 * YCB_BIN.inner_x_m / 2 + YCB_BIN.wall_m / 2
     assert touches_wall_at(small.inner_x_m / 2 + small.wall_m / 2)
     assert not touches_wall_at(compiled_x)
 

@@ -27,7 +27,7 @@ from stages.tasks.cuboid_placement import GROUND_RGBA
 from stages.tasks.physics import PhysicsParams, free_joint_addresses, pose_at_rest
 
 if TYPE_CHECKING:
-    from stages.tasks.clutter_placement import ClutterPlacementParams
+    from stages.tasks.clutter_scene import ClutterPlacementParams
 
 MANIPULAND_RGBA = (0.95, 0.8, 0.1, 1.0)  # the yellow condiment bottle
 CLUTTER_RGBA = (0.6, 0.6, 0.6, 1.0)
