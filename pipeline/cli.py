@@ -81,6 +81,9 @@ def _parser() -> argparse.ArgumentParser:
     predict.add_argument("--crop", default=None, metavar="U,V,W,H", help="crop in image pixels (default: centred)")
     predict.add_argument("--before", type=Path, default=None, metavar="IMAGE",
                          help="depth image of the same view before the placement (models reading the 'change' channel)")
+    predict.add_argument("--container", type=Path, default=None, metavar="FILE",
+                         help="JSON {\"pose_in_camera\": 4x4, \"inner_size_m\": [L, W, H]}: the container's inner box "
+                              "in the camera frame, metres (models reading the 'container_distance' channel)")
     predict.add_argument("--labels", type=Path, default=None, help="labels file (default: ROOT/labels/TASK.yaml)")
     predict.add_argument("--root", type=Path, default=None, metavar="DIR")
     predict.add_argument("--json", action="store_true", help="print one JSON object")
@@ -154,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
 
             root = (args.root or find_root()).resolve()
             result = predict(args.model, args.image, args.scale, args.intrinsics, args.crop, args.labels, root,
-                             before_path=args.before)
+                             before_path=args.before, container_path=args.container)
             print_prediction(result, args.json, out)
         else:
             from stages import commands

@@ -8,7 +8,9 @@ itself (height = signed distance from the dominant plane). The crop is ``--crop 
 in image pixels (for example around the container), else the centred square of the frame.
 A model that reads the ``change`` channel (the YCB tasks' own models) also needs
 ``--before IMAGE``: the same view just before the placement, preprocessed alike with the
-plane fitted on the image after.
+plane fitted on the image after. One that reads ``container_distance`` needs
+``--container FILE``: the container's pose in the camera frame and its inner size
+(:func:`load_container`).
 
 Images: a 16-bit PNG with ``--scale`` metres per unit (default 0.001, millimetres; TUM
 frames use 0.0002), 0 = no depth; or a ``.npy`` array of metres, NaN = no depth.
@@ -27,6 +29,7 @@ from pipeline.errors import InputError
 from pipeline.paths import TaskPaths
 from stages.depth.bitmap import BitmapParams, Crop, cut, intensity_from_mm, resize
 from stages.depth.camera import Intrinsics
+from stages.depth.container_frame import CONTAINER_DISTANCE, ContainerBox, container_distance
 from stages.depth.kinect import to_millimetres_u16
 from stages.depth.planes import PlaneRemovalParams, fit_plane, plane_distance
 from stages.depth.sobel import NEEDS_BEFORE, network_channels
@@ -77,10 +80,16 @@ def parse_crop(text: str | None, shape: tuple[int, int], aspect: float) -> Crop:
 
 
 def model_input(depth_m: np.ndarray, intrinsics: Intrinsics, meta: dict[str, Any], crop_text: str | None,
-                before_m: np.ndarray | None = None) -> np.ndarray:
+                before_m: np.ndarray | None = None,
+                container: tuple[np.ndarray, ContainerBox] | None = None) -> np.ndarray:
     """The (channels, H, W) float32 input the checkpoint's model expects (``before_m``: the
-    depth before the placement, metres, for the ``change`` channel)."""
+    depth before the placement, metres, for the ``change`` channel; ``container``: the
+    camera -> container transform and the inner box, :func:`load_container`, for the
+    ``container_distance`` channel)."""
     channels = tuple(meta["input_spec"]["channels"])
+    if CONTAINER_DISTANCE in channels and container is None:
+        raise InputError(f"this {meta['task']} model reads the {CONTAINER_DISTANCE!r} channel: pass --container FILE, "
+                         "the container's pose in the camera frame and its inner size (outcome predict --help)")
     if NEEDS_BEFORE in channels and before_m is None:
         raise InputError(f"this {meta['task']} model reads the {NEEDS_BEFORE!r} channel: pass --before IMAGE, the depth "
                          "image of the same view just before the placement")
@@ -96,22 +105,59 @@ def model_input(depth_m: np.ndarray, intrinsics: Intrinsics, meta: dict[str, Any
     height, width = bitmap.output_px
     crop = parse_crop(crop_text, depth_m.shape, width / height)
 
-    def bitmap_of(depth_in: np.ndarray) -> np.ndarray:
-        """The bitmap of one image, the plane fitted on the image after removed where the task's data had it."""
+    def window_of(depth_in: np.ndarray) -> np.ndarray:
+        """The crop of one image in millimetres, the plane fitted on the image after removed where the task's data had it."""
         depth = depth_in.copy()
         if plane_params.enabled:
             depth[np.abs(plane_distance(depth_in, intrinsics, plane)) <= plane_params.distance_threshold_m] = np.nan
-        window = cut(to_millimetres_u16(depth), crop)
+        return cut(to_millimetres_u16(depth), crop)
+
+    def bitmap_of(window: np.ndarray) -> np.ndarray:
         image = intensity_from_mm(window, camera_to_world, intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy,
                                   (crop.u, crop.v), bitmap)
         return resize(image, bitmap)
 
-    before = bitmap_of(before_m) if NEEDS_BEFORE in channels else None
-    return network_channels(bitmap_of(depth_m), bitmap.bit_depth, channels, before)
+    window = window_of(depth_m)
+    before = bitmap_of(window_of(before_m)) if NEEDS_BEFORE in channels else None
+    from_bitmap = tuple(c for c in channels if c != CONTAINER_DISTANCE)
+    inputs = network_channels(bitmap_of(window), bitmap.bit_depth, from_bitmap, before)
+    if CONTAINER_DISTANCE not in channels:
+        return inputs
+    camera_to_container, box = container
+    distance = container_distance(window, camera_to_container, intrinsics.fx, intrinsics.fy, intrinsics.cx,
+                                  intrinsics.cy, (crop.u, crop.v), box)
+    return np.insert(inputs, channels.index(CONTAINER_DISTANCE), resize(distance, bitmap), axis=0)
+
+
+def load_container(path: Path) -> tuple[np.ndarray, ContainerBox]:
+    """``--container FILE``: the container's pose in the camera frame and its inner size.
+
+    The file is JSON: ``{"pose_in_camera": 4x4 rows, "inner_size_m": [L, W, H]}``, the pose
+    mapping container-frame points (origin at the centre of the inner floor surface, z up)
+    to camera-frame points (OpenCV axes: x right, y down, z forward), metres; L, W, H the
+    inner length, width and rim height. Returns the camera -> container transform and the
+    box in its own frame.
+    """
+    try:
+        data = json.loads(Path(path).read_text())
+        pose = np.asarray(data["pose_in_camera"], dtype=np.float64)
+        length, width, height = (float(v) for v in data["inner_size_m"])
+    except FileNotFoundError:
+        raise InputError(f"--container {path}: no such file") from None
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise InputError(f"--container {path}: expected JSON with 'pose_in_camera' (4x4) and 'inner_size_m' "
+                         f"([L, W, H] metres), got an error: {error!r}") from None
+    if pose.shape != (4, 4) or not np.allclose(pose[3], [0, 0, 0, 1]) or not np.allclose(
+            pose[:3, :3] @ pose[:3, :3].T, np.eye(3), atol=1e-4):
+        raise InputError(f"--container {path}: 'pose_in_camera' must be a 4x4 rigid transform, got {pose.tolist()}")
+    if min(length, width, height) <= 0:
+        raise InputError(f"--container {path}: 'inner_size_m' must be positive, got {[length, width, height]}")
+    return np.linalg.inv(pose), ContainerBox(0.0, 0.0, 0.0, 0.0, length, width, height)
 
 
 def predict(model_path: Path, image_path: Path, scale: float, intrinsics_text: str | None, crop: str | None,
-            labels_path: Path | None, root: Path, before_path: Path | None = None) -> dict[str, Any]:
+            labels_path: Path | None, root: Path, before_path: Path | None = None,
+            container_path: Path | None = None) -> dict[str, Any]:
     """Mode probabilities and corrective actions for one depth image (and the one before the placement)."""
     import torch
 
@@ -122,7 +168,8 @@ def predict(model_path: Path, image_path: Path, scale: float, intrinsics_text: s
     given = {} if intrinsics_text is None else _intrinsics(intrinsics_text)
     intrinsics = Intrinsics(**{**meta["intrinsics"], "width": depth.shape[1], "height": depth.shape[0], **given})
     before = None if before_path is None else load_depth(before_path, scale)
-    x = torch.from_numpy(model_input(depth, intrinsics, meta, crop, before))[None]
+    container = None if container_path is None else load_container(container_path)
+    x = torch.from_numpy(model_input(depth, intrinsics, meta, crop, before, container))[None]
     with torch.inference_mode():
         probabilities = torch.softmax(model(x), dim=1)[0].numpy()
     labels_path = labels_path or TaskPaths(root, meta["task"]).labels

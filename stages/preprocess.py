@@ -40,7 +40,7 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 
 from pipeline.arrays import row_views
 from pipeline.artefacts import check_schema, read_parquet, read_provenance, staged_dir, write_parquet
-from pipeline.errors import ConfigError, SchemaError
+from pipeline.errors import ConfigError, InputError, SchemaError
 from pipeline.mcap_io import write_bytes_atomic
 from pipeline.params import Section, params_hash
 from pipeline.provenance import Provenance, file_digest
@@ -52,7 +52,8 @@ from schemas.depth import (
 )
 from stages.config import SECTIONS
 from stages.depth.bitmap import BitmapParams, crop_around, cut, intensity_from_mm, resize
-from stages.depth.sobel import CHANNELS, NEEDS_BEFORE, SOBEL_INPUT, Channel, network_channels
+from stages.depth.container_frame import CONTAINER_DISTANCE, ContainerBox, container_distance
+from stages.depth.sobel import INPUT_CHANNELS, NEEDS_BEFORE, SOBEL_INPUT, Channel, network_channels
 from stages.depth_mcap import parquet_bytes, worker_setup
 from stages.tasks import TASKS
 
@@ -74,7 +75,7 @@ class PreprocessParams(Section):
     def _distinct(self) -> "PreprocessParams":
         for key, names in [("channels", self.channels), *((f"task_channels.{t}", c) for t, c in self.task_channels.items())]:
             if not names or len(set(names)) != len(names):
-                raise ValueError(f"{key}: expected distinct channel names from {list(CHANNELS)}, got {list(names)}")
+                raise ValueError(f"{key}: expected distinct channel names from {list(INPUT_CHANNELS)}, got {list(names)}")
         return self
 
     @field_validator("task_bitmap")
@@ -111,6 +112,7 @@ class DepthShard(Shard):
     name: str = ""
     data: bytes = b""
     classes: tuple = ()  # ((episode, (class of object 0, ...)), ...)
+    boxes: tuple = ()  # ((episode, ContainerBox), ...) when a channel needs the container's box
 
     def describe(self) -> str:
         return f"shard {self.index} ({self.name})"
@@ -143,7 +145,7 @@ def placement_modes(paths, task) -> tuple[dict[tuple[int, int], str], list[str],
 
 def preprocess_frame(frame: dict, depth_mm: np.ndarray, mask: np.ndarray, lut: np.ndarray,
                      bitmap: BitmapParams, channels: tuple[str, ...] = SOBEL_INPUT,
-                     before_mm: np.ndarray | None = None) -> dict:
+                     before_mm: np.ndarray | None = None, box: ContainerBox | None = None) -> dict:
     """Inputs and targets of one ``ok`` frame.
 
     Args:
@@ -155,6 +157,7 @@ def preprocess_frame(frame: dict, depth_mm: np.ndarray, mask: np.ndarray, lut: n
         channels: The input channels to compute (:data:`stages.depth.sobel.CHANNELS`).
         before_mm: The frame's depth just before the release (same layout as ``depth_mm``),
             for the ``change`` channel.
+        box: The container's inner box, for the ``container_distance`` channel.
 
     Returns:
         The columns of :data:`PREPROCESSED_V1` except the image-level target.
@@ -171,7 +174,14 @@ def preprocess_frame(frame: dict, depth_mm: np.ndarray, mask: np.ndarray, lut: n
         return resize(image, bitmap)
 
     before = bitmap_of(before_mm) if NEEDS_BEFORE in channels and before_mm is not None else None
-    inputs = network_channels(bitmap_of(depth_mm), bitmap.bit_depth, channels, before)
+    from_bitmap = tuple(c for c in channels if c != CONTAINER_DISTANCE)
+    inputs = network_channels(bitmap_of(depth_mm), bitmap.bit_depth, from_bitmap, before)
+    if CONTAINER_DISTANCE in channels:
+        if box is None:
+            raise InputError(f"channel {CONTAINER_DISTANCE!r} of episode {frame['episode']}: no container box given")
+        distance = container_distance(cut(depth_mm, crop), camera_to_world, frame["fx"], frame["fy"], frame["cx"],
+                                      frame["cy"], (crop.u, crop.v), box)
+        inputs = np.insert(inputs, channels.index(CONTAINER_DISTANCE), resize(distance, bitmap), axis=0)
     mode_map = resize(cv2.LUT(cut(mask, crop), lut), bitmap, labels=True)
     return {
         "episode": frame["episode"], "input": inputs.astype("<f4", copy=False).tobytes(), "input_shape": list(inputs.shape), "input_dtype": "<f4",
@@ -181,6 +191,19 @@ def preprocess_frame(frame: dict, depth_mm: np.ndarray, mask: np.ndarray, lut: n
         "crop_width_px": crop.width, "crop_height_px": crop.height,
         "valid_share": float(np.count_nonzero(cut(depth_mm, crop))) / (crop.width * crop.height),
     }
+
+
+def container_boxes(episodes_table: Path) -> dict[int, ContainerBox]:
+    """Episode -> its container's inner box, from the simulation's episodes table."""
+    if not episodes_table.exists():
+        raise SchemaError(f"{episodes_table}: not found; channel {CONTAINER_DISTANCE!r} reads the container's box from it")
+    columns = ["episode", *(f"container_{k}" for k in ("x_m", "y_m", "floor_z_m", "yaw_rad", "inner_x_m", "inner_y_m",
+                                                         "height_m"))]
+    names = pq.read_schema(episodes_table).names
+    missing = [c for c in columns if c not in names]
+    if missing:
+        raise SchemaError(f"{episodes_table}: channel {CONTAINER_DISTANCE!r} needs the columns {missing}")
+    return {r["episode"]: ContainerBox.from_row(r) for r in pq.read_table(episodes_table, columns=columns).to_pylist()}
 
 
 def _lut(object_classes: tuple[int, ...]) -> np.ndarray:
@@ -206,13 +229,14 @@ def preprocess_shard(shard: DepthShard, bitmap: BitmapParams, channels: tuple[st
     depths = row_views(table.column("depth_mm"), "<u2", shape)
     masks = row_views(table.column("mask"), "u1", shape)
     befores = row_views(table.column("before_depth_mm"), "<u2", shape, nullable=True)
-    classes = dict(shard.classes)
+    classes, boxes = dict(shard.classes), dict(shard.boxes)
     rows = []
     for frame, depth_mm, mask, before_mm in zip(frames, depths, masks, befores):
         if frame["flag"] != FLAG_OK:
             continue
         object_classes = classes.get(frame["episode"], ())
-        record = preprocess_frame(frame, depth_mm, mask, _lut(object_classes), bitmap, channels, before_mm)
+        record = preprocess_frame(frame, depth_mm, mask, _lut(object_classes), bitmap, channels, before_mm,
+                                  boxes.get(frame["episode"]))
         # The image has a class when exactly one of its objects is judged: the cuboid in
         # cuboid_placement_single, the released object among unjudged clutter or a stack.
         judged = [c for c in object_classes if c != CLASS_IGNORE]
@@ -225,15 +249,17 @@ def preprocess_shard(shard: DepthShard, bitmap: BitmapParams, channels: tuple[st
     return parquet_bytes(out, PREPROCESSED_V1, provenance), counts
 
 
-def _depth_shards(files: list[Path], modes: dict, class_index: dict[str, int]) -> list[DepthShard]:
-    """One shard per frames file, with the class of every object of its episodes."""
+def _depth_shards(files: list[Path], modes: dict, class_index: dict[str, int],
+                  boxes: dict[int, ContainerBox] | None = None) -> list[DepthShard]:
+    """One shard per frames file, with the class of every object of its episodes (and their container boxes)."""
     shards, start = [], 0
     for i, path in enumerate(files):
         check_schema(path, read_provenance(path), FRAMES_V2)
         ids = pq.read_table(path, columns=["episode", "n_objects"]).to_pylist()
         classes = tuple((r["episode"], tuple(class_index[modes[(r["episode"], o)]] if (r["episode"], o) in modes
                                              else CLASS_IGNORE for o in range(r["n_objects"]))) for r in ids)
-        shards.append(DepthShard(i, start, start + len(ids), path.name, path.read_bytes(), classes))
+        shard_boxes = tuple((r["episode"], boxes[r["episode"]]) for r in ids) if boxes is not None else ()
+        shards.append(DepthShard(i, start, start + len(ids), path.name, path.read_bytes(), classes, shard_boxes))
         start += len(ids)
     return shards
 
@@ -258,7 +284,11 @@ def preprocess_from(ctx: StageContext, depth_dir: Path, out_dir: Path) -> dict[s
     modes, names, source, inputs = placement_modes(paths, task)
     class_names = ("background", "container", *names)
     class_index = {name: CLASS_FIRST_MODE + i for i, name in enumerate(names)}
-    shards = _depth_shards(files, modes, class_index)
+    boxes = None
+    if CONTAINER_DISTANCE in channels:
+        boxes = container_boxes(paths.episodes_table)
+        inputs[paths.episodes_table] = file_digest(paths.episodes_table)
+    shards = _depth_shards(files, modes, class_index, boxes)
     # sha256 of the bytes already read: what file_digest would compute, without a second read.
     inputs.update({depth_dir / s.name: hashlib.sha256(s.data).hexdigest() for s in shards})
     provenance = Provenance(schema="", schema_version=0, stage=STAGE, params_hash=params_hash(params),

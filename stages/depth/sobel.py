@@ -39,8 +39,11 @@ import numpy as np
 
 from pipeline.errors import InputError
 
-Channel = Literal["gx", "gy", "magnitude", "depth", "change"]
+Channel = Literal["gx", "gy", "magnitude", "depth", "change", "container_distance"]
 CHANNELS: tuple[str, ...] = ("gx", "gy", "magnitude", "depth", "change")  # every channel this module computes
+# ... and every input channel a model may read: container_distance comes from the metric
+# depth and the container's box (stages/depth/container_frame.py), not from the bitmap.
+INPUT_CHANNELS: tuple[str, ...] = (*CHANNELS, "container_distance")
 NEEDS_BEFORE = "change"  # the channel that needs the bitmap from before the release
 SOBEL_INPUT: tuple[str, ...] = ("gx", "gy", "magnitude")  # SPEC A6's input, the default
 RAW_DEPTH_INPUT: tuple[str, ...] = ("gx", "gy", "depth")  # SPEC A6's stacking variant

@@ -2,7 +2,9 @@
 
 A robot's camera sees the settled clutter or stack before the placement; ``render`` draws
 that scene too (the released object not yet there) and ``preprocess`` turns the pair into
-the ``change`` channel, which ``outcome predict --before`` rebuilds from two real images.
+the ``change`` channel, which ``outcome predict --before`` rebuilds from two real images;
+and the ``container_distance`` channel, which ``outcome predict --container`` rebuilds from
+the container's pose in the camera frame.
 """
 
 from __future__ import annotations
@@ -19,11 +21,12 @@ import pytest
 from pipeline.cli import main
 from pipeline.errors import ConfigError, InputError
 from pipeline.stage import StageContext
-from schemas.depth import FLAG_OK, MASK_FIRST_OBJECT
+from schemas.depth import FLAG_OK, MASK_CONTAINER, MASK_FIRST_OBJECT, MASK_GROUND
 from stages.config import load_project_params
 from stages.models.data import PreprocessedDataset
-from stages.predict import model_input
-from stages.preprocess import run as preprocess
+from stages.depth.container_frame import ContainerBox, container_distance
+from stages.predict import load_container, model_input
+from stages.preprocess import preprocess_from, run as preprocess
 from stages.tasks.physics import HIDDEN_POSITION_M, rows_before_release
 from tests.conftest import write_params
 
@@ -154,3 +157,54 @@ def _intrinsics(frame: dict):
     from stages.depth.camera import Intrinsics
 
     return Intrinsics(width=frame["width"], height=frame["height"], fx=frame["fx"], fy=frame["fy"], cx=frame["cx"], cy=frame["cy"])
+
+
+def test_container_distance_channel_in_preprocess_and_predict(ycb_root, tmp_path, capsys):
+    """The channel from the episodes table's container box (preprocess) and from a --container
+    file (predict) agree, and it tells the ground outside from the container's inside."""
+    task = "clutter_placement"
+    channels = ["gx", "gy", "magnitude", "change", "container_distance"]
+    params = load_project_params(ycb_root / "params.yaml", [f"preprocess.task_channels={{{task}: [{', '.join(channels)}]}}"])
+    out = tmp_path / "preprocessed"
+    preprocess_from(StageContext("preprocess", params, ycb_root, task), ycb_root / "datasets" / task / "depth", out)
+    data = PreprocessedDataset(out, target="pixels")
+    assert data.channels == tuple(channels)
+    distance, classes = data.x[:, 4].numpy(), data.y.numpy()
+    assert (distance[classes == 0] > 0).mean() > 0.97  # the ground and nothing: outside the box
+    # At full resolution the container's own surface lies within a wall's thickness of the
+    # inner box, and the ground outside it, beyond.
+    frame = next(f for f in frames(ycb_root, task) if f["flag"] == FLAG_OK)
+    row = next(r for r in pq.read_table(ycb_root / "datasets" / task / "episodes" / "episodes.parquet").to_pylist()
+               if r["episode"] == frame["episode"])
+    box = ContainerBox.from_row(row)
+    shape = (frame["height"], frame["width"])
+    depth_mm = np.frombuffer(frame["depth_mm"], "<u2").reshape(shape)
+    mask = np.frombuffer(frame["mask"], "u1").reshape(shape)
+    pose = np.asarray(frame["world_to_camera"]).reshape(4, 4)
+    full = container_distance(depth_mm, np.linalg.inv(pose), frame["fx"], frame["fy"], frame["cx"], frame["cy"], (0, 0),
+                              box, scale_m=1.0)
+    measured = depth_mm > 0
+    on_container, on_ground = full[(mask == MASK_CONTAINER) & measured], full[(mask == MASK_GROUND) & measured]
+    assert on_container.size > 500 and np.percentile(on_container, 98) < row["wall_thickness_m"] + 0.01  # metres
+    assert on_container.min() < -0.02  # the floor, or the inner walls below the rim
+    assert np.percentile(on_ground, 2) > 0
+    # predict, given the container's pose in the camera frame, computes the same channel.
+    pose = pose @ np.linalg.inv(box.world_to_container())
+    container = tmp_path / "container.json"
+    container.write_text(json.dumps({"pose_in_camera": pose.tolist(),
+                                     "inner_size_m": [box.inner_x_m, box.inner_y_m, box.height_m]}))
+    depth = depth_mm.astype(np.float32) / 1000
+    depth[depth == 0] = np.nan
+    stored = pq.read_table(sorted(out.glob("shard-*.parquet"))[0]).to_pylist()[0]
+    assert stored["episode"] == frame["episode"]
+    crop = ",".join(str(stored[k]) for k in ("crop_u_px", "crop_v_px", "crop_width_px", "crop_height_px"))
+    meta = {"task": task, "input_spec": {"channels": ["gx", "container_distance"]}, "plane_removal": {"enabled": False},
+            "preprocess": {"bitmap": {}}}
+    x = model_input(depth, _intrinsics(frame), meta, crop, container=load_container(container))
+    expected = np.frombuffer(stored["input"], "<f4").reshape(stored["input_shape"])[4]
+    np.testing.assert_allclose(x[1], expected, atol=1e-4)
+    with pytest.raises(InputError, match="reads the 'container_distance' channel: pass --container FILE"):
+        model_input(depth, _intrinsics(frame), meta, crop)
+    container.write_text(json.dumps({"pose_in_camera": np.eye(3).tolist(), "inner_size_m": [0.3, 0.2, 0.1]}))
+    with pytest.raises(InputError, match="'pose_in_camera' must be a 4x4 rigid transform"):
+        load_container(container)

@@ -1,0 +1,86 @@
+"""The ``container_distance`` input channel: where each measured point lies against the container's inner box.
+
+The *container frame* (:mod:`schemas.placement`) has its origin at the centre of the
+inner floor surface, x and y along the inner length L and width W, z up; the inner box
+is ``|x| <= L/2, |y| <= W/2, 0 <= z <= H`` with H the rim height. For the point ``p``
+that a pixel's depth back-projects to, the channel holds
+
+    d(p) = max(|x| - L/2, |y| - W/2, z - H)      (metres)
+
+normalised to ``clip(d / scale_m, -1, 1)``: negative between the walls and below the rim,
+positive outside them or above the rim, 0 on the walls and the rim plane. Pixels without
+a depth read +1 (nothing inside there). The placement tasks' success rule is a point in
+this box (SPEC A1, A2), so the channel shows a classifier the box the bitmap and Sobel
+channels only imply; the crop already relies on the same known container pose.
+
+The values come from the metric depth, not from the B-bit bitmap, so they are not
+quantised to its 2.3 mm steps: the rim decision of ``clutter_placement`` turns on a few
+millimetres.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+CONTAINER_DISTANCE = "container_distance"
+DEFAULT_SCALE_M = 0.1  # d = +-10 cm maps to +-1: the bottle's size, the range that decides a placement
+
+
+class ContainerBox(NamedTuple):
+    """The container's inner box: pose in the world frame and inner size (metres, radians)."""
+
+    x_m: float          # centre of the inner floor surface, world x
+    y_m: float          # world y
+    floor_z_m: float    # world z of the inner floor surface
+    yaw_rad: float      # about world z
+    inner_x_m: float    # L, along the container's x
+    inner_y_m: float    # W, along its y
+    height_m: float     # H, inner floor surface to rim
+
+    @classmethod
+    def from_row(cls, row: dict) -> "ContainerBox":
+        """The box of an episodes-table row (the ``container_*`` columns of :data:`schemas.placement`)."""
+        return cls(row["container_x_m"], row["container_y_m"], row["container_floor_z_m"], row["container_yaw_rad"],
+                   row["container_inner_x_m"], row["container_inner_y_m"], row["container_height_m"])
+
+    def world_to_container(self) -> np.ndarray:
+        """The 4x4 rigid transform from world coordinates to the container frame."""
+        c, s = np.cos(self.yaw_rad), np.sin(self.yaw_rad)
+        out = np.eye(4)
+        out[:3, :3] = [[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]  # R(yaw)^T
+        out[:3, 3] = -out[:3, :3] @ np.array([self.x_m, self.y_m, self.floor_z_m])
+        return out
+
+
+def container_distance(depth_mm: np.ndarray, camera_to_world: np.ndarray, fx: float, fy: float, cx: float, cy: float,
+                       origin_px: tuple[int, int], box: ContainerBox, scale_m: float = DEFAULT_SCALE_M) -> np.ndarray:
+    """The channel (module docstring) of a uint16 millimetre depth window, float32 in [-1, 1].
+
+    Args:
+        depth_mm: (h, w) depth z in millimetres, 0 = none; may be a window of a larger image.
+        camera_to_world: 4x4 pose of the camera (OpenCV axes) in the world frame.
+        fx, fy, cx, cy: Intrinsics of the full image, pixels.
+        origin_px: (u, v) of the window's top-left pixel in the full image.
+        box: The container's inner box.
+        scale_m: The distance that maps to +-1.
+    """
+    container_from_camera = box.world_to_container() @ camera_to_world
+    rotation, translation = container_from_camera[:3, :3], container_from_camera[:3, 3]
+    h, w = depth_mm.shape
+    x = (np.arange(origin_px[0], origin_px[0] + w) - cx) / fx
+    y = (np.arange(origin_px[1], origin_px[1] + h) - cy) / fy
+    depth_m = depth_mm.astype(np.float32) * np.float32(1e-3)
+    half = (box.inner_x_m / 2.0, box.inner_y_m / 2.0)
+    distance = None
+    for axis in range(3):
+        # p_axis = depth * (R[axis] . (x, y, 1)) + t[axis], separable in u and v.
+        r = rotation[axis]
+        along = (r[0] * x + r[2]).astype(np.float32)[None, :] + (r[1] * y).astype(np.float32)[:, None]
+        p = along * depth_m + np.float32(translation[axis])
+        term = np.abs(p) - np.float32(half[axis]) if axis < 2 else p - np.float32(box.height_m)
+        distance = term if distance is None else np.maximum(distance, term)
+    out = np.clip(distance / np.float32(scale_m), -1.0, 1.0).astype(np.float32)
+    out[depth_mm == 0] = 1.0
+    return out
