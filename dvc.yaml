@@ -115,6 +115,7 @@ stages:
       cmd: outcome run preprocess --task ${item}
       deps:
         - datasets/${item}/depth
+        - datasets/${item}/episodes   # the container boxes of the container_distance channel
         - datasets/${item}/features.parquet
         - datasets/${item}/modes/modes.parquet
         - pipeline
@@ -122,6 +123,7 @@ stages:
         - stages/preprocess.py
         - stages/depth_mcap.py
         - stages/depth/bitmap.py
+        - stages/depth/container_frame.py
         - stages/depth/sobel.py
       params:
         - preprocess
@@ -155,6 +157,7 @@ stages:
       cmd: outcome run preprocess_robust --task ${item}
       deps:
         - datasets/${item}/depth_robust
+        - datasets/${item}/episodes
         - datasets/${item}/features.parquet
         - datasets/${item}/modes/modes.parquet
         - stages/preprocess.py

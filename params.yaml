@@ -230,8 +230,8 @@ preprocess:                  # network inputs and targets (SPEC A5, A6)
     output_px: [128, 128]    # network input (height, width)
   channels: [gx, gy, magnitude]   # input channels written for every task (stages/depth/sobel.py) ...
   task_channels:             # ... or these. change: the height change since the frame before the release;
-    clutter_placement: [gx, gy, magnitude, change]          # depth: the raw bitmap (SPEC A6's stacking variant)
-    stacking: [gx, gy, magnitude, depth, change]
+    clutter_placement: [gx, gy, magnitude, change, container_distance]   # depth: the raw bitmap (SPEC A6's stacking
+    stacking: [gx, gy, magnitude, depth, change]            # variant); container_distance: stages/depth/container_frame.py
 
 train:                       # outcome models (stages/models: outcome list shows the registry)
   models:                    # task -> registered model
@@ -241,20 +241,20 @@ train:                       # outcome models (stages/models: outcome list shows
     stacking: cnn_small                   # one judged object (the placed box) per image
   model_kwargs: {}           # task -> keyword arguments of the model's builder
   channels: [gx, gy, magnitude]    # input channels of each task's own model (SPEC A6: Sobel) ...
-  task_channels:             # ... or these: the YCB tasks also see what the placement changed
-    clutter_placement: [gx, gy, magnitude, change]
+  task_channels:             # ... or these: the YCB tasks also see what the placement changed, and
+    clutter_placement: [gx, gy, magnitude, change, container_distance]   # the bin's inner box
     stacking: [gx, gy, magnitude, change]
   variants:                  # more models of a task, trained and scored alike: models/<task>/variants/<name>/
     # the thesis's classifier family, on fewer epochs for the time budget (resnet18_depth, the
     # full ResNet-18, trains 3.5x slower than resnet_slim and 15x slower than cnn_small on a CPU)
-    clutter_placement_resnet: {task: clutter_placement, model: resnet_slim, channels: [gx, gy, magnitude, change], epochs: 6}
+    clutter_placement_resnet: {task: clutter_placement, model: resnet_slim, channels: [gx, gy, magnitude, change, container_distance], epochs: 6}
     stacking_resnet: {task: stacking, model: resnet_slim, channels: [gx, gy, magnitude, change], epochs: 6}
     stacking_raw_depth: {task: stacking, model: cnn_small, channels: [gx, gy, depth, change]}   # SPEC A6's variant
   ensembles:                 # trained classifiers of a task averaged into one: models/<task>/ensembles/<name>/
     stacking_ensemble: {task: stacking, members: [stacking, stacking_raw_depth, stacking_resnet]}
   epochs: 12
   task_epochs:               # task -> epochs instead: the YCB tasks' models still improve after 12
-    clutter_placement: 20
+    clutter_placement: 30    # (clutter with container_distance: 95.8 % after 20, 96.6 % after 30)
     stacking: 20
   batch_size: 64
   learning_rate: 0.002
