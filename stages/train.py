@@ -55,6 +55,8 @@ class ModelVariant(Section):
     channels: tuple[Channel, ...] = Field(SOBEL_INPUT, description="input channels, a subset of the task's preprocessed ones")
     model_kwargs: dict[str, Any] = Field({}, description="keyword arguments of the model builder")
     epochs: int | None = Field(None, ge=1, le=1000, description="train.epochs for this model (default: train.epochs)")
+    seed: int | None = Field(None, ge=0, description="train.seed for this model (default: train.seed): "
+                                                     "the same model from other initial weights, e.g. for an ensemble")
 
 
 class ModelEnsemble(Section):
@@ -153,6 +155,7 @@ class ModelRun:
     out_dir: Path
     variant: str | None = None
     epochs: int | None = None  # None: train.epochs
+    seed: int | None = None  # None: train.seed
 
 
 def model_run(ctx: StageContext) -> ModelRun:
@@ -171,7 +174,8 @@ def model_run(ctx: StageContext) -> ModelRun:
         raise ConfigError(f"--variant {ctx.variant!r} is a model of task {variant.task!r}, not {ctx.task!r}")
     trainable(variant.model, f"train.variants.{ctx.variant}.model")  # an unknown name fails here, naming the registered ones
     return ModelRun(variant.model, tuple(variant.channels), variant.model_kwargs,
-                    ctx.paths.variant_dir(ctx.variant), ctx.variant, variant.epochs or params.task_epochs.get(ctx.task))
+                    ctx.paths.variant_dir(ctx.variant), ctx.variant, variant.epochs or params.task_epochs.get(ctx.task),
+                    variant.seed)
 
 
 def scored_model_dir(ctx: StageContext) -> Path:
@@ -226,11 +230,12 @@ def run(ctx: StageContext) -> dict[str, Any]:
     kwargs = spec_of_run.model_kwargs
     # The initial weights come from torch's global generator, which this torch seeds anew in
     # every process: seeded here, a rerun gives the same model and train.seed picks another.
-    torch.manual_seed(params.seed)
+    seed = params.seed if spec_of_run.seed is None else spec_of_run.seed
+    torch.manual_seed(seed)
     model = create_model(name, num_classes=len(data.classes), input_spec=spec, **kwargs)
     precision = params.precision if params.precision != "auto" else ("bf16" if native_bf16(device) else "fp32")
     config = TrainConfig(spec_of_run.epochs or params.epochs, params.batch_size, params.learning_rate, params.weight_decay, params.patience,
-                         params.seed, device, params.class_weighting, params.flip_augment, precision, params.aux_weight)
+                         seed, device, params.class_weighting, params.flip_augment, precision, params.aux_weight)
     aux = auxiliary_of(ctx, data, ~val.numpy()) if kind == "classifier" else None
     result = fit(model, (data.x[~val], data.y[~val]), (data.x[val], data.y[val]), config, ctx.console,
                  aux_train=None if aux is None else aux.values[~val])
@@ -241,7 +246,7 @@ def run(ctx: StageContext) -> dict[str, Any]:
         params=params.model_dump(mode="json"), params_hash=params_hash(params), task=ctx.task, variant=spec_of_run.variant,
         data={str(folder.relative_to(ctx.root)): file_digest(folder)},
         history=result.history, best_epoch=result.best_epoch, train_images_per_s=round(result.images_per_s, 1),
-        precision=precision,
+        precision=precision, seed=seed,
         images={"train": int((~val).sum()), "validation": int(val.sum())},
         # what outcome predict needs to turn a raw depth image into this model's input
         preprocess={**ctx.params.preprocess.model_dump(mode="json"),  # with this task's own bitmap and crop

@@ -152,6 +152,12 @@ def test_a_model_variant_trains_on_its_channels_into_a_folder_of_its_own(tmp_pat
     assert metrics["variant"] == "raw" and metrics["input_channels"] == ["gx", "gy", "depth"]
     assert metrics["validation"]["top1_accuracy"] >= 0.95
     assert "(variant raw)" in (folder / "MODEL_CARD.md").read_text()
+    # A variant's own seed: the same model from other initial weights.
+    twin = f"train.variants.raw_1={{task: {task}, model: cnn_small, channels: [gx, gy, depth], seed: 1}}"
+    assert outcome("run", "train", "--task", task, "--variant", "raw_1", *common, "--set", twin) == 0
+    other = torch.load(folder.parent / "raw_1" / "model.pt", map_location="cpu", weights_only=True)
+    assert payload["seed"] == 0 and other["seed"] == 1
+    assert not torch.equal(payload["state_dict"]["head.3.weight"], other["state_dict"]["head.3.weight"])
     capsys.readouterr()
     # Bad names fail before any training, saying what exists.
     assert outcome("run", "train", "--task", task, "--variant", "nope", *common) != 0
