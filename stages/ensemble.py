@@ -41,10 +41,11 @@ def member_dir(ctx: StageContext, member: str) -> Path:
 
 
 def _check_agreement(names: list[str], metas: list[dict[str, Any]]) -> None:
-    first, meta0 = names[0], metas[0]
-    for name, meta in zip(names[1:], metas[1:]):
+    for name, meta in zip(names, metas):  # the kind first: a segmenter differs in everything else too
         if meta["kind"] != "classifier":
             raise StageError(f"ensemble member {name!r} is a {meta['kind']}; an ensemble averages classifiers")
+    first, meta0 = names[0], metas[0]
+    for name, meta in zip(names[1:], metas[1:]):
         for key, what in SHARED.items():
             if meta.get(key) != meta0.get(key):
                 raise StageError(f"ensemble members {first!r} and {name!r} differ in {what} ({key}); retrain them "
@@ -58,8 +59,6 @@ def _check_agreement(names: list[str], metas: list[dict[str, Any]]) -> None:
             if meta["params"][key] != meta0["params"][key]:
                 raise StageError(f"ensemble members {first!r} and {name!r} were trained on other splits "
                                  f"(train.{key}: {meta0['params'][key]} and {meta['params'][key]})")
-    if meta0["kind"] != "classifier":
-        raise StageError(f"ensemble member {first!r} is a {meta0['kind']}; an ensemble averages classifiers")
 
 
 def run(ctx: StageContext) -> dict[str, Any]:

@@ -91,6 +91,12 @@ def test_members_that_disagree_are_refused_naming_both(changes, message):
     assert message in str(error.value)
 
 
+def test_a_segmenter_is_named_as_such_wherever_it_stands():
+    segmenter = _meta(kind="segmenter", classes=["background", "container", "success", "a"])
+    with pytest.raises(StageError, match="member 'one' is a segmenter"):
+        _check_agreement(["one", "two"], [segmenter, _meta()])
+
+
 def test_members_from_the_same_images_agree_whatever_other_tasks_preprocess():
     other_channels = _meta(preprocess={"bitmap": {"bit_depth": 8}, "task_channels": {"stacking": ["depth"]}})
     _check_agreement(["one", "two"], [_meta(), other_channels])
