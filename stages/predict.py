@@ -29,7 +29,9 @@ from pipeline.errors import InputError
 from pipeline.paths import TaskPaths
 from stages.depth.bitmap import BitmapParams, Crop, cut, intensity_from_mm, resize
 from stages.depth.camera import Intrinsics
-from stages.depth.container_frame import CONTAINER_DISTANCE, ContainerBox, container_distance
+from stages.depth.container_frame import (
+    CONTAINER_DISTANCE, ContainerBox, bitmap_channels, container_distance, with_container_distance,
+)
 from stages.depth.kinect import to_millimetres_u16
 from stages.depth.planes import PlaneRemovalParams, fit_plane, plane_distance
 from stages.depth.sobel import NEEDS_BEFORE, network_channels
@@ -119,14 +121,13 @@ def model_input(depth_m: np.ndarray, intrinsics: Intrinsics, meta: dict[str, Any
 
     window = window_of(depth_m)
     before = bitmap_of(window_of(before_m)) if NEEDS_BEFORE in channels else None
-    from_bitmap = tuple(c for c in channels if c != CONTAINER_DISTANCE)
-    inputs = network_channels(bitmap_of(window), bitmap.bit_depth, from_bitmap, before)
+    inputs = network_channels(bitmap_of(window), bitmap.bit_depth, bitmap_channels(channels), before)
     if CONTAINER_DISTANCE not in channels:
         return inputs
     camera_to_container, box = container
     distance = container_distance(window, camera_to_container, intrinsics.fx, intrinsics.fy, intrinsics.cx,
                                   intrinsics.cy, (crop.u, crop.v), box)
-    return np.insert(inputs, channels.index(CONTAINER_DISTANCE), resize(distance, bitmap), axis=0)
+    return with_container_distance(inputs, channels, resize(distance, bitmap))
 
 
 def load_container(path: Path) -> tuple[np.ndarray, ContainerBox]:

@@ -52,7 +52,9 @@ from schemas.depth import (
 )
 from stages.config import SECTIONS
 from stages.depth.bitmap import BitmapParams, crop_around, cut, intensity_from_mm, resize
-from stages.depth.container_frame import CONTAINER_DISTANCE, ContainerBox, container_distance
+from stages.depth.container_frame import (
+    BOX_COLUMNS, CONTAINER_DISTANCE, ContainerBox, bitmap_channels, container_distance, with_container_distance,
+)
 from stages.depth.sobel import INPUT_CHANNELS, NEEDS_BEFORE, SOBEL_INPUT, Channel, network_channels
 from stages.depth_mcap import parquet_bytes, worker_setup
 from stages.tasks import TASKS
@@ -154,7 +156,7 @@ def preprocess_frame(frame: dict, depth_mm: np.ndarray, mask: np.ndarray, lut: n
         mask: Its (height, width) uint8 instance mask.
         lut: (256,) uint8 instance id -> class index of this episode.
         bitmap: The bitmap and crop parameters of the frame's task.
-        channels: The input channels to compute (:data:`stages.depth.sobel.CHANNELS`).
+        channels: The input channels to compute (:data:`stages.depth.sobel.INPUT_CHANNELS`).
         before_mm: The frame's depth just before the release (same layout as ``depth_mm``),
             for the ``change`` channel.
         box: The container's inner box, for the ``container_distance`` channel.
@@ -174,14 +176,13 @@ def preprocess_frame(frame: dict, depth_mm: np.ndarray, mask: np.ndarray, lut: n
         return resize(image, bitmap)
 
     before = bitmap_of(before_mm) if NEEDS_BEFORE in channels and before_mm is not None else None
-    from_bitmap = tuple(c for c in channels if c != CONTAINER_DISTANCE)
-    inputs = network_channels(bitmap_of(depth_mm), bitmap.bit_depth, from_bitmap, before)
+    inputs = network_channels(bitmap_of(depth_mm), bitmap.bit_depth, bitmap_channels(channels), before)
     if CONTAINER_DISTANCE in channels:
         if box is None:
             raise InputError(f"channel {CONTAINER_DISTANCE!r} of episode {frame['episode']}: no container box given")
         distance = container_distance(cut(depth_mm, crop), camera_to_world, frame["fx"], frame["fy"], frame["cx"],
                                       frame["cy"], (crop.u, crop.v), box)
-        inputs = np.insert(inputs, channels.index(CONTAINER_DISTANCE), resize(distance, bitmap), axis=0)
+        inputs = with_container_distance(inputs, channels, resize(distance, bitmap))
     mode_map = resize(cv2.LUT(cut(mask, crop), lut), bitmap, labels=True)
     return {
         "episode": frame["episode"], "input": inputs.astype("<f4", copy=False).tobytes(), "input_shape": list(inputs.shape), "input_dtype": "<f4",
@@ -197,8 +198,7 @@ def container_boxes(episodes_table: Path) -> dict[int, ContainerBox]:
     """Episode -> its container's inner box, from the simulation's episodes table."""
     if not episodes_table.exists():
         raise SchemaError(f"{episodes_table}: not found; channel {CONTAINER_DISTANCE!r} reads the container's box from it")
-    columns = ["episode", *(f"container_{k}" for k in ("x_m", "y_m", "floor_z_m", "yaw_rad", "inner_x_m", "inner_y_m",
-                                                         "height_m"))]
+    columns = ["episode", *BOX_COLUMNS]
     names = pq.read_schema(episodes_table).names
     missing = [c for c in columns if c not in names]
     if missing:

@@ -26,6 +26,9 @@ import numpy as np
 
 CONTAINER_DISTANCE = "container_distance"
 DEFAULT_SCALE_M = 0.1  # d = +-10 cm maps to +-1: the bottle's size, the range that decides a placement
+# The episodes-table columns (schemas.placement) of ContainerBox's fields, in field order.
+BOX_COLUMNS = ("container_x_m", "container_y_m", "container_floor_z_m", "container_yaw_rad", "container_inner_x_m",
+               "container_inner_y_m", "container_height_m")
 
 
 class ContainerBox(NamedTuple):
@@ -42,8 +45,7 @@ class ContainerBox(NamedTuple):
     @classmethod
     def from_row(cls, row: dict) -> "ContainerBox":
         """The box of an episodes-table row (the ``container_*`` columns of :data:`schemas.placement`)."""
-        return cls(row["container_x_m"], row["container_y_m"], row["container_floor_z_m"], row["container_yaw_rad"],
-                   row["container_inner_x_m"], row["container_inner_y_m"], row["container_height_m"])
+        return cls(*(row[column] for column in BOX_COLUMNS))
 
     def world_to_container(self) -> np.ndarray:
         """The 4x4 rigid transform from world coordinates to the container frame."""
@@ -84,3 +86,14 @@ def container_distance(depth_mm: np.ndarray, camera_to_world: np.ndarray, fx: fl
     out = np.clip(distance / np.float32(scale_m), -1.0, 1.0).astype(np.float32)
     out[depth_mm == 0] = 1.0
     return out
+
+
+def bitmap_channels(channels: tuple[str, ...]) -> tuple[str, ...]:
+    """``channels`` without ``container_distance``: those :func:`stages.depth.sobel.network_channels` computes."""
+    return tuple(c for c in channels if c != CONTAINER_DISTANCE)
+
+
+def with_container_distance(inputs: np.ndarray, channels: tuple[str, ...], distance: np.ndarray) -> np.ndarray:
+    """The (len(channels), H, W) input: ``inputs`` (the :func:`bitmap_channels`) with the
+    (H, W) ``distance`` image put in ``container_distance``'s place of ``channels``."""
+    return np.insert(inputs, channels.index(CONTAINER_DISTANCE), distance, axis=0)
