@@ -90,9 +90,9 @@ FRAMES_V2 = TableSchema(
     ),
 )
 
-FRAMES_MCAP_V1 = McapProfile(
+FRAMES_MCAP_V2 = McapProfile(
     name="depth.frames_view",
-    version=1,
+    version=2,
     doc=(
         "The frames of one shard for scrubbing in Foxglove, one frame per 0.1 s of log time"
         " (time = episode index / 10 s). Frame ids: 'world', 'camera'. Frames with an all-zero"
@@ -100,6 +100,8 @@ FRAMES_MCAP_V1 = McapProfile(
     ),
     topics=(
         ("/depth/image", "foxglove.RawImage", "16UC1 depth in mm, 0 = no measurement"),
+        ("/depth/before_image", "foxglove.RawImage",
+         "16UC1 depth of the same view just before the release, mm (tasks with a frame before: the YCB tasks)"),
         ("/depth/calibration", "foxglove.CameraCalibration", "pinhole intrinsics, no distortion"),
         ("/depth/instances", "foxglove.RawImage", "rgb8 colour-coded instance mask"),
         ("/depth/points", "foxglove.PointCloud", "every k-th pixel back-projected, camera frame (optional)"),

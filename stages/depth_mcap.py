@@ -7,7 +7,8 @@ whatever shard holds it): the depth image (``16UC1``, millimetres, 0 = none; Fox
 Image panel colour-maps it), its ``CameraCalibration`` (which also lets the 3D panel
 project the image), the instance mask as a colour image, a point cloud of every k-th
 pixel in the camera frame, and the world -> camera transform on ``/tf`` so the cloud
-sits in the scene. Layout in :data:`schemas.depth.FRAMES_MCAP_V1`.
+sits in the scene. Tasks with a frame before the release (the YCB tasks) also get that
+depth image, on ``/depth/before_image``: the pair the ``change`` channel is made of. Layout in :data:`schemas.depth.FRAMES_MCAP_V2`.
 
 Parquet (:func:`parquet_bytes`): the shard tables are compressed on the worker, so the
 client only writes bytes (as for MCAP) and the stages work on a cluster without a
@@ -40,7 +41,7 @@ from google.protobuf.timestamp_pb2 import Timestamp
 from pipeline.errors import SchemaError
 from pipeline.mcap_io import McapShardWriter
 from pipeline.provenance import METADATA_KEY, Provenance
-from schemas.depth import FLAG_OK, FRAMES_MCAP_V1
+from schemas.depth import FLAG_OK, FRAMES_MCAP_V2
 from schemas.table import TableSchema
 from stages.depth.camera import Intrinsics, pixel_rays
 from stages.depth.viewpoint import CameraPose
@@ -81,6 +82,7 @@ class FrameView:
     depth_mm: np.ndarray  # uint16 (height, width), 0 = none
     mask: np.ndarray  # uint8 (height, width) instance ids
     pose: CameraPose
+    before_depth_mm: np.ndarray | None = None  # uint16 (height, width): the view just before the release
 
 
 @lru_cache(maxsize=1)
@@ -120,6 +122,13 @@ def point_cloud(depth_mm: np.ndarray, intr: Intrinsics, stride_px: int, ns: int)
                       point_stride=12, fields=fields, data=points.tobytes())
 
 
+def _depth_image(depth_mm: np.ndarray, ns: int) -> RawImage:
+    """A uint16 depth image (mm, 0 = none) as a Foxglove ``16UC1`` image in the camera frame."""
+    height, width = depth_mm.shape
+    return RawImage(timestamp=_stamp(ns), frame_id=CAMERA, width=width, height=height, encoding="16UC1",
+                    step=2 * width, data=depth_mm.astype("<u2", copy=False).tobytes())
+
+
 def _transform(pose: CameraPose, ns: int) -> FrameTransforms:
     w, x, y, z = pose.quaternion_wxyz()
     p = pose.position
@@ -141,7 +150,7 @@ def frames_shard(frames: list[FrameView], intr: Intrinsics, provenance: Provenan
         provenance: Stamped into the file's metadata.
         point_stride_px: Pixel spacing of the point cloud; 0 leaves the cloud out.
     """
-    writer = McapShardWriter(FRAMES_MCAP_V1, provenance)
+    writer = McapShardWriter(FRAMES_MCAP_V2, provenance)
     palette = _palette()
     for frame in sorted(frames, key=lambda f: f.episode):
         if not frame.depth_mm.any():
@@ -150,9 +159,9 @@ def frames_shard(frames: list[FrameView], intr: Intrinsics, provenance: Provenan
         height, width = frame.depth_mm.shape
         writer.write("/tf", _transform(frame.pose, ns), ns)
         writer.write("/depth/calibration", calibration(intr, ns), ns)
-        writer.write("/depth/image", RawImage(timestamp=_stamp(ns), frame_id=CAMERA, width=width, height=height,
-                                              encoding="16UC1", step=2 * width,
-                                              data=frame.depth_mm.astype("<u2", copy=False).tobytes()), ns)
+        writer.write("/depth/image", _depth_image(frame.depth_mm, ns), ns)
+        if frame.before_depth_mm is not None:
+            writer.write("/depth/before_image", _depth_image(frame.before_depth_mm, ns), ns)
         # cv2.LUT on a 3-channel copy: several times faster than numpy fancy indexing.
         colours = cv2.LUT(cv2.merge([frame.mask] * 3), palette)
         writer.write("/depth/instances", RawImage(timestamp=_stamp(ns), frame_id=CAMERA, width=width, height=height,

@@ -14,7 +14,7 @@ the same view just before the placement, as the robot's camera saw it before let
 
 Writes ``datasets/<task>/depth/``: ``frames-NNNNN.parquet`` (:data:`schemas.depth.FRAMES_V2`:
 depth in uint16 millimetres with 0 = none, mask, intrinsics, world -> camera pose, plane,
-flag) and ``frames-NNNNN.mcap`` (:data:`schemas.depth.FRAMES_MCAP_V1`) per shard of
+flag) and ``frames-NNNNN.mcap`` (:data:`schemas.depth.FRAMES_MCAP_V2`) per shard of
 ``render.shard_episodes`` episodes. The shards follow from the params alone and each is
 written under its own index, so the dataset is the same whatever the worker count.
 
@@ -242,7 +242,7 @@ def render_frame(task_name: str, episode: dict, objects: tuple, physics: Any, pa
         "container_u_min_px": box[0], "container_v_min_px": box[1],
         "container_u_max_px": box[2], "container_v_max_px": box[3],
     }
-    return row, FrameView(index, flag, depth_mm, mask, view.pose)
+    return row, FrameView(index, flag, depth_mm, mask, view.pose, before_mm)
 
 
 def render_shard(shard: FrameShard, task_name: str, params: RenderParams, physics: Any,

@@ -17,6 +17,8 @@ import cv2
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
 
 from pipeline.cli import main
 from pipeline.errors import ConfigError, InputError
@@ -78,6 +80,23 @@ def test_the_frame_before_lacks_only_what_the_placement_changed(ycb_root, task):
         assert np.median(np.abs(before[ground] - after[ground]) / step_mm) <= 1.0
         checked += 1
     assert checked >= 3
+
+
+@pytest.mark.parametrize("task", list(RELEASED))
+def test_the_mcap_view_holds_the_frame_before(ycb_root, task):
+    """Foxglove shows the pair the change channel is made of: /depth/before_image beside /depth/image."""
+    rows = {f["episode"]: f for f in frames(ycb_root, task)}
+    path = sorted((ycb_root / "datasets" / task / "depth").glob("frames-*.mcap"))[0]
+    seen = {}
+    with open(path, "rb") as handle:
+        reader = make_reader(handle, decoder_factories=[DecoderFactory()])
+        for _, channel, message, decoded in reader.iter_decoded_messages(topics=["/depth/before_image"]):
+            episode = message.log_time // 100_000_000
+            assert decoded.encoding == "16UC1" and decoded.frame_id == "camera"
+            seen[episode] = bytes(decoded.data)
+    shown = {e for e, r in rows.items() if np.frombuffer(r["depth_mm"], "<u2").any()}
+    assert set(seen) == shown and len(shown) >= 3
+    assert all(seen[e] == rows[e]["before_depth_mm"] for e in shown)
 
 
 def test_cuboid_frames_have_no_frame_before(tmp_path):

@@ -18,7 +18,7 @@ from pipeline.provenance import Provenance
 from pipeline.runner import RunnerOptions
 from pipeline.stage import StageContext
 from schemas.depth import (
-    CLASS_IGNORE, CLASSES_V1, FLAG_CAMERA_INSIDE, FLAG_OK, FLAG_SEES_NOTHING, FRAMES_MCAP_V1, FRAMES_V2,
+    CLASS_IGNORE, CLASSES_V1, FLAG_CAMERA_INSIDE, FLAG_OK, FLAG_SEES_NOTHING, FRAMES_MCAP_V2, FRAMES_V2,
     MASK_CONTAINER, MASK_GROUND, PREPROCESSED_V1,
 )
 from stages.config import load_project_params
@@ -100,7 +100,7 @@ def test_render_writes_depth_masks_and_cameras(rendered):
 
 def test_mcap_view_holds_every_frame(rendered):
     path = rendered / "datasets" / TASK / "depth" / "frames-00000.mcap"
-    assert read_provenance(path).schema == FRAMES_MCAP_V1.name
+    assert read_provenance(path).schema == FRAMES_MCAP_V2.name
     rows = {r["episode"]: r for r in frames(rendered)}
     topics: dict[str, int] = {}
     with open(path, "rb") as handle:
