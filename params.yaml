@@ -263,6 +263,7 @@ train:                       # outcome models (stages/models: outcome list shows
   patience: 5                # epochs without a better validation loss before stopping (one-cycle: the best come late)
   aux_features: {}           # task -> outcome features its classifiers also regress while training (multi-task), e.g.
                              # {clutter_placement: [centroid_above_rim_m, rel_xy_max, rel_z]}: +0.3 to +0.6 points there
+                             # on Sobel + change, -0.8 with container_distance (95.8 against 96.6 %)
   aux_weight: 1.0            # that regression loss's weight beside the cross-entropy
   validation_share: 0.05     # SPEC A7: 95 % train / 5 % validation, by episode
   split_seed: 0
