@@ -8,7 +8,8 @@ Image panel colour-maps it), its ``CameraCalibration`` (which also lets the 3D p
 project the image), the instance mask as a colour image, a point cloud of every k-th
 pixel in the camera frame, and the world -> camera transform on ``/tf`` so the cloud
 sits in the scene. Tasks with a frame before the release (the YCB tasks) also get that
-depth image, on ``/depth/before_image``: the pair the ``change`` channel is made of. Layout in :data:`schemas.depth.FRAMES_MCAP_V2`.
+depth image, on ``/depth/before_image``: the pair the ``change`` channel is made of.
+Layout in :data:`schemas.depth.FRAMES_MCAP_V2`.
 
 Parquet (:func:`parquet_bytes`): the shard tables are compressed on the worker, so the
 client only writes bytes (as for MCAP) and the stages work on a cluster without a
