@@ -1,17 +1,18 @@
 """Ground-plane removal by RANSAC (SPEC A5).
 
 The plane ``a x + b y + c z + d = 0`` is fitted in the camera frame (metres, OpenCV
-axes, see :mod:`stages.depth.camera`) with Open3D's ``segment_plane`` on a seeded
-random subsample of the back-projected points, refined by least squares on its
-inliers, and then every pixel within ``distance_threshold_m`` of it is set to NaN.
-The normal is scaled to unit length and oriented towards the camera (d > 0), so ``d``
-is the camera's height above the plane.
+axes, see :mod:`stages.depth.camera`) by RANSAC on a seeded random subsample of the
+back-projected points, refined by least squares on its inliers, and then every pixel
+within ``distance_threshold_m`` of it is set to NaN. The normal is scaled to unit
+length and oriented towards the camera (d > 0), so ``d`` is the camera's height above
+the plane.
 
-Open3D's RANSAC draws from a process-global generator (``open3d.utility.random``),
-which :func:`fit_plane` reseeds from ``params.seed`` on every call, and its parallel
-loop can still return slightly different hypotheses from run to run; the least-squares
-refinement that follows (inliers -> fit -> inliers) converges to the same plane from
-such nearby starts, which makes the output reproducible in practice.
+The RANSAC is a few vectorised lines here rather than Open3D's ``segment_plane``:
+Open3D draws its hypotheses in a parallel loop from a process-global generator, and
+even reseeded before every call it returned other planes from run to run (Open3D issue
+7270). Two fresh ``make repro`` runs on one machine differed in 169 of the 10,000
+cuboid frames that way. Here every hypothesis comes from the generator seeded with
+``params.seed``, so a frame is the same bytes on every run, whatever the threads.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ class PlaneRemovalParams(ParamsModel):
             and count as RANSAC inliers, metres.
         ransac_n: Points per RANSAC hypothesis.
         iterations: RANSAC iterations.
-        seed: Seed of the subsample and of Open3D's RANSAC generator.
+        seed: Seed of the subsample and of the RANSAC hypotheses.
         max_fit_points: Size of the random subsample the plane is fitted on.
         refine_iterations: Least-squares refits on the subsample's inliers.
     """
@@ -81,6 +82,32 @@ def _orient(plane: np.ndarray) -> Plane:
     return tuple(float(x) for x in plane)  # type: ignore[return-value]
 
 
+def _ransac_plane(points: np.ndarray, params: PlaneRemovalParams, rng: np.random.Generator) -> np.ndarray:
+    """The hypothesis with the most inliers among ``params.iterations`` (the first on a tie).
+
+    Each hypothesis is the total-least-squares plane of ``ransac_n`` points drawn from
+    ``rng`` (with replacement: a sample with a repeated or collinear point spans no
+    plane and counts for nothing). Returns ``(unit normal, d)``, float64.
+    """
+    samples = points[rng.integers(0, len(points), size=(params.iterations, params.ransac_n))]
+    centred = samples - samples.mean(axis=1, keepdims=True)
+    _, singular, vt = np.linalg.svd(centred, full_matrices=False)
+    normals = vt[:, -1, :]  # (iterations, 3): the direction of least spread
+    offsets = -np.einsum("ij,ij->i", normals, samples.mean(axis=1))
+    spans_plane = singular[:, 1] > 1e-9 * max(float(np.abs(points).max()), 1.0)
+    # Distances of every point to every hypothesis, (points, iterations), elementwise: a
+    # BLAS product of this shape may start threads that only contend with the other worker.
+    distance = points[:, 0:1] * normals[:, 0] + offsets
+    distance += points[:, 1:2] * normals[:, 1]
+    distance += points[:, 2:3] * normals[:, 2]
+    inliers = np.count_nonzero(np.abs(distance, out=distance) < params.distance_threshold_m, axis=0)
+    inliers[~spans_plane] = -1
+    best = int(np.argmax(inliers))
+    if inliers[best] < 0:
+        return _least_squares_plane(points)  # every sample degenerate: fall back on all points
+    return np.append(normals[best], offsets[best])
+
+
 def fit_plane(depth_m: np.ndarray, intrinsics: Intrinsics, params: PlaneRemovalParams) -> Plane:
     """Dominant plane of a depth image by RANSAC on a seeded subsample.
 
@@ -111,18 +138,7 @@ def _fit_plane(depth: np.ndarray, intrinsics: Intrinsics, params: PlaneRemovalPa
     if valid.size > params.max_fit_points:
         valid = rng.choice(valid, size=params.max_fit_points, replace=False)
     points = (pixel_rays(intrinsics).reshape(-1, 3)[valid] * depth.ravel()[valid, None]).astype(np.float64)
-
-    import open3d as o3d  # here: it takes 0.7 s to import, and only plane removal needs it
-
-    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
-    o3d.utility.random.seed(params.seed)
-    model, _ = cloud.segment_plane(
-        distance_threshold=params.distance_threshold_m,
-        ransac_n=params.ransac_n,
-        num_iterations=params.iterations,
-    )
-    plane = np.asarray(model, dtype=np.float64)
-    plane = plane / np.linalg.norm(plane[:3])
+    plane = _ransac_plane(points, params, rng)
     for _ in range(params.refine_iterations):
         inliers = np.abs(points @ plane[:3] + plane[3]) < params.distance_threshold_m
         if np.count_nonzero(inliers) < 3:

@@ -88,3 +88,23 @@ def test_frame_that_sees_nothing_is_an_input_error():
 def test_params_errors_are_config_errors(kwargs, match):
     with pytest.raises(ConfigError, match=match):
         PlaneRemovalParams(**kwargs)
+
+
+def test_fit_is_the_same_in_concurrent_threads():
+    """Every hypothesis comes from the seeded generator: concurrent fits of a frame whose
+    ground carries a low slab (RANSAC hypotheses on it or on the ground compete) all
+    return the same plane, bit for bit."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    ideal, _ = scene()
+    rays = pixel_rays(INTR) @ np.array(GROUND[:3], dtype=np.float32)
+    slab = np.zeros(INTR.shape, dtype=bool)
+    slab[330:470, 60:580] = True  # a slab 15 mm high on the ground in front
+    with np.errstate(divide="ignore"):
+        raised = np.where(rays < 0, -(HEIGHT_M - 0.015) / rays, np.nan).astype(np.float32)
+    ideal[slab] = np.fmin(ideal[slab], raised[slab])
+    noisy = simulate_kinect(ideal, INTR, KinectParams(), np.random.default_rng(2))
+    params = PlaneRemovalParams(distance_threshold_m=0.012, iterations=100, max_fit_points=3000)
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        planes = list(pool.map(lambda _: fit_plane(noisy, INTR, params), range(24)))
+    assert len(set(planes)) == 1
