@@ -26,6 +26,7 @@ from pipeline.errors import InputError
 from stages.depth.camera import Intrinsics, ParamsModel, check_depth_image, pixel_rays
 
 Plane = tuple[float, float, float, float]
+_DISTANCE_BLOCK = 1_000_000  # point-hypothesis distances computed at once (8 MB)
 
 
 class PlaneRemovalParams(ParamsModel):
@@ -95,12 +96,16 @@ def _ransac_plane(points: np.ndarray, params: PlaneRemovalParams, rng: np.random
     normals = vt[:, -1, :]  # (iterations, 3): the direction of least spread
     offsets = -np.einsum("ij,ij->i", normals, samples.mean(axis=1))
     spans_plane = singular[:, 1] > 1e-9 * max(float(np.abs(points).max()), 1.0)
-    # Distances of every point to every hypothesis, (points, iterations), elementwise: a
-    # BLAS product of this shape may start threads that only contend with the other worker.
-    distance = points[:, 0:1] * normals[:, 0] + offsets
-    distance += points[:, 1:2] * normals[:, 1]
-    distance += points[:, 2:3] * normals[:, 2]
-    inliers = np.count_nonzero(np.abs(distance, out=distance) < params.distance_threshold_m, axis=0)
+    inliers = np.empty(len(normals), dtype=np.int64)
+    # Distances of every point to a block of hypotheses at a time (a few MB), elementwise:
+    # a BLAS product of this shape may start threads that only contend with the other worker.
+    block = max(1, _DISTANCE_BLOCK // len(points))
+    for start in range(0, len(normals), block):
+        n, d = normals[start:start + block], offsets[start:start + block]
+        distance = points[:, 0:1] * n[:, 0] + d
+        distance += points[:, 1:2] * n[:, 1]
+        distance += points[:, 2:3] * n[:, 2]
+        inliers[start:start + block] = np.count_nonzero(np.abs(distance, out=distance) < params.distance_threshold_m, axis=0)
     inliers[~spans_plane] = -1
     best = int(np.argmax(inliers))
     if inliers[best] < 0:

@@ -108,3 +108,14 @@ def test_fit_is_the_same_in_concurrent_threads():
     with ThreadPoolExecutor(max_workers=4) as pool:
         planes = list(pool.map(lambda _: fit_plane(noisy, INTR, params), range(24)))
     assert len(set(planes)) == 1
+
+
+def test_hypotheses_scored_in_blocks_give_the_same_plane(monkeypatch):
+    import stages.depth.planes as planes
+
+    ideal, _ = scene()
+    noisy = simulate_kinect(ideal, INTR, KinectParams(), np.random.default_rng(4))
+    params = PlaneRemovalParams(iterations=300, max_fit_points=2000)
+    whole = fit_plane(noisy, INTR, params)
+    monkeypatch.setattr(planes, "_DISTANCE_BLOCK", 2000 * 7)  # 7 hypotheses per block, a ragged last one
+    assert fit_plane(noisy, INTR, params) == whole
