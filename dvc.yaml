@@ -195,6 +195,8 @@ stages:
         - train.class_weighting
         - train.flip_augment
         - train.precision
+        - train.compile
+        - train.bn_recalibration_images
         - train.aux_features
         - train.aux_weight
         - preprocess
@@ -259,6 +261,8 @@ stages:
         - train.class_weighting
         - train.flip_augment
         - train.precision
+        - train.compile
+        - train.bn_recalibration_images
         - train.aux_features
         - train.aux_weight
         - preprocess

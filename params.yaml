@@ -53,7 +53,7 @@ tasks:
     orientation_rad: [0.0, 3.141592653589793]   # roll, pitch, yaw ~ U([0, pi]^3)
     release_clearance_m: 0.05
   cuboid_placement_single:   # one cuboid per episode (a classifier's task); the rest as cuboid_placement's defaults
-    episodes: 10000
+    episodes: 5000
     n_objects: [1, 1]
   clutter_placement:         # SPEC A2 / thesis sec. 4.5: the mustard bottle released into a cluttered YCB bin
     episodes: 5000
@@ -273,6 +273,9 @@ train:                       # outcome models (stages/models: outcome list shows
   class_weighting: sqrt_balanced
   flip_augment: true         # mirror images left-right (gx changes sign)
   precision: auto            # bf16 autocast where the CPU/GPU has native bf16 (about 1.7x faster), else fp32
+  compile: auto              # torch.compile the training steps of models registered as faster so, on a CPU with g++
+                             # (cnn_small: 25 % more images/s on 2 cores; true / false to force)
+  bn_recalibration_images: 512   # batch-norm statistics recomputed from this many training images before each validation
 
 evaluate:
   presence_min_pixels: 20    # a predicted mode counts as present from this many pixels

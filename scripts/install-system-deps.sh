@@ -4,12 +4,14 @@
 #   libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri libgomp1
 #                                MuJoCo's headless renderer (EGL on Mesa's CPU driver), OpenCV
 #   chromium                     the labeller's report is tested in a headless browser
+#   g++                          torch.compile of the training steps on a CPU (train.compile)
 # Idempotent: does nothing when every library is already present.
 set -euo pipefail
 
 need=()
 have_lib() { ldconfig -p 2>/dev/null | grep -q "$1"; }
 have_lib "libusb-1.0.so.0" || need+=(libusb-1.0-0)
+command -v g++ >/dev/null 2>&1 || need+=(g++)
 have_lib "libEGL.so.1" || need+=(libegl1)
 have_lib "libGL.so.1" || need+=(libgl1)
 have_lib "libgomp.so.1" || need+=(libgomp1)

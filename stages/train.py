@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import csv
 import os
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal
@@ -94,6 +95,12 @@ class TrainParams(Section):
     flip_augment: bool = True
     precision: Literal["auto", "fp32", "bf16"] = Field(
         "auto", description="training forward pass: auto = bf16 autocast where the device has native bf16, else fp32")
+    compile: bool | Literal["auto"] = Field(
+        "auto", description="torch.compile the training steps: auto = models registered as faster compiled, on a CPU "
+                            "with a C++ compiler (the first epoch pays about 30 s to compile, once per input shape)")
+    bn_recalibration_images: int = Field(
+        512, ge=1, le=1_000_000, description="training images whose batch-norm statistics are recomputed before each "
+                                             "validation (stages/models/trainer.py: recalibrate_batch_norm)")
     aux_features: dict[str, tuple[str, ...]] = Field(
         {}, description="task -> outcome features its classifiers also regress while training (stages/models/auxiliary.py)")
     aux_weight: float = Field(1.0, ge=0.0, le=100.0, description="weight of that regression loss beside the cross-entropy")
@@ -124,6 +131,24 @@ def resolve_device(name: str) -> str:
     if name == "cuda" and not torch.cuda.is_available():
         raise ConfigError("train.device = 'cuda' but no CUDA device is available; use 'auto' or 'cpu'")
     return "cuda" if name == "auto" and torch.cuda.is_available() else ("cpu" if name == "auto" else name)
+
+
+def resolve_compile(setting: bool | str, model: str, device: str) -> bool:
+    """Whether ``model``'s training steps go through ``torch.compile`` (``train.compile``).
+
+    Raises:
+        ConfigError: ``train.compile = true`` on a CPU without a C++ compiler, which
+            torch's CPU code generator needs.
+    """
+    from stages.models import MODELS
+
+    has_compiler = any(shutil.which(c) for c in (os.environ.get("CXX", "g++"), "g++", "clang++"))
+    if setting == "auto":
+        return MODELS.get(model).compiles and device == "cpu" and has_compiler
+    if setting and device == "cpu" and not has_compiler:
+        raise ConfigError("train.compile = true: torch.compile on a CPU needs a C++ compiler (g++ or clang++, or $CXX); "
+                          "none is on PATH. Install one (apt-get install g++) or set train.compile=auto")
+    return bool(setting)
 
 
 def chosen_model(params: TrainParams, task: str) -> str:
@@ -235,7 +260,8 @@ def run(ctx: StageContext) -> dict[str, Any]:
     model = create_model(name, num_classes=len(data.classes), input_spec=spec, **kwargs)
     precision = params.precision if params.precision != "auto" else ("bf16" if native_bf16(device) else "fp32")
     config = TrainConfig(spec_of_run.epochs or params.epochs, params.batch_size, params.learning_rate, params.weight_decay, params.patience,
-                         seed, device, params.class_weighting, params.flip_augment, precision, params.aux_weight)
+                         seed, device, params.class_weighting, params.flip_augment, precision, params.aux_weight,
+                         resolve_compile(params.compile, name, device), params.bn_recalibration_images)
     aux = auxiliary_of(ctx, data, ~val.numpy()) if kind == "classifier" else None
     result = fit(model, (data.x[~val], data.y[~val]), (data.x[val], data.y[val]), config, ctx.console,
                  aux_train=None if aux is None else aux.values[~val])
@@ -246,7 +272,7 @@ def run(ctx: StageContext) -> dict[str, Any]:
         params=params.model_dump(mode="json"), params_hash=params_hash(params), task=ctx.task, variant=spec_of_run.variant,
         data={str(folder.relative_to(ctx.root)): file_digest(folder)},
         history=result.history, best_epoch=result.best_epoch, train_images_per_s=round(result.images_per_s, 1),
-        precision=precision, seed=seed,
+        precision=precision, seed=seed, compiled=config.compile,
         images={"train": int((~val).sum()), "validation": int(val.sum())},
         # what outcome predict needs to turn a raw depth image into this model's input
         preprocess={**ctx.params.preprocess.model_dump(mode="json"),  # with this task's own bitmap and crop
@@ -261,7 +287,7 @@ def run(ctx: StageContext) -> dict[str, Any]:
         writer.writerows(result.history)
     last = result.history[result.best_epoch - 1]
     return {
-        "model": f"{name} ({kind})", "classes": ", ".join(data.classes), "device": f"{device}, {precision}",
+        "model": f"{name} ({kind})", "classes": ", ".join(data.classes), "device": f"{device}, {precision}" + (", compiled" if config.compile else ""),
         "images": f"{int((~val).sum())} train, {int(val.sum())} validation",
         "best epoch": f"{result.best_epoch} of {len(result.history)}",
         "auxiliary targets": ", ".join(aux.names) if aux is not None else "none",

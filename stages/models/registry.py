@@ -57,6 +57,7 @@ class ModelEntry:
     kind: str
     doc: str
     assembled: bool = False  # built from trained models (an ensemble), never trained itself
+    compiles: bool = False  # trains measurably faster under torch.compile on a CPU (train.compile: auto)
 
 
 MODELS: Registry[ModelEntry] = Registry("model")
@@ -72,15 +73,18 @@ def load_architectures() -> Registry[ModelEntry]:
     return MODELS
 
 
-def register_model(kind: str, assembled: bool = False) -> Callable[[Callable[..., nn.Module]], Callable[..., nn.Module]]:
+def register_model(kind: str, assembled: bool = False,
+                   compiles: bool = False) -> Callable[[Callable[..., nn.Module]], Callable[..., nn.Module]]:
     """Register a builder ``fn(num_classes, input_spec, **kwargs) -> nn.Module`` under its name;
     ``assembled``: a model made of trained models (:mod:`stages.models.ensemble`), which the
-    train stage refuses."""
+    train stage refuses; ``compiles``: training it through ``torch.compile`` was measured
+    faster on a CPU, so ``train.compile: auto`` compiles it."""
     if kind not in KINDS:
         raise ValueError(f"model kind must be one of {KINDS}, not {kind!r}")
 
     def decorate(builder: Callable[..., nn.Module]) -> Callable[..., nn.Module]:
-        MODELS.add(builder.__name__, ModelEntry(builder, kind, (builder.__doc__ or "").strip().split("\n")[0], assembled))
+        MODELS.add(builder.__name__, ModelEntry(builder, kind, (builder.__doc__ or "").strip().split("\n")[0], assembled,
+                                                compiles))
         return builder
 
     return decorate

@@ -33,7 +33,10 @@ class SmallCNN(nn.Module):
         return self.head(self.forward_features(x))
 
 
-@register_model("classifier")
+# Its layers are thin (8 to 64 channels), so batch norm and ReLU passes weigh as much as
+# the convolutions; torch.compile fuses them: 25 % more training images/s on 2 CPU cores.
+# (resnet_slim and unet_small measured no faster compiled, unet_small slower.)
+@register_model("classifier", compiles=True)
 def cnn_small(num_classes: int, input_spec: InputSpec, **kwargs) -> SmallCNN:
     """Small fast CNN classifier (8-16-32-64 channels)."""
     return SmallCNN(num_classes, input_spec, **kwargs)

@@ -37,6 +37,8 @@ class TrainConfig:
     flip_augment: bool = True
     precision: str = "fp32"  # fp32 | bf16 (autocast of the training forward pass; weights stay fp32)
     aux_weight: float = 1.0  # weight of the auxiliary regression loss, when fit() is given targets
+    compile: bool = False  # torch.compile the full-size training batches' forward and backward
+    bn_recalibration_images: int = 512  # training images of the batch-norm pass before each validation
 
 
 @dataclass
@@ -94,7 +96,7 @@ def native_bf16(device: str) -> bool:
 
 @torch.no_grad()
 def recalibrate_batch_norm(model: nn.Module, x: torch.Tensor, batch_size: int, device: str,
-                           max_images: int = 2048, seed: int = 0) -> None:
+                           max_images: int = 512, seed: int = 0) -> None:
     """Set every batch-norm layer's running statistics to their average over training images.
 
     The running averages that batch norm keeps while training trail the weights: with a
@@ -103,6 +105,10 @@ def recalibrate_batch_norm(model: nn.Module, x: torch.Tensor, batch_size: int, d
     (seen on cuboid_placement_single: 5 % against 98 % validation accuracy). A pass over up
     to ``max_images`` training images (a fixed seeded sample, no augmentation) with the
     current weights and cumulative averaging ("precise BN") removes that lag.
+
+    The pass costs about as much as training on half as many images (cnn_small, 2 cores:
+    2.4 s for 2,048 images against 2.5 s to train on 1,024), so the sample is kept small:
+    512 images still average each channel over millions of pixels.
     """
     norms = [m for m in model.modules() if isinstance(m, nn.modules.batchnorm._BatchNorm)]
     if not norms or not len(x):
@@ -149,6 +155,9 @@ def fit(model: nn.Module, train: tuple[torch.Tensor, torch.Tensor], val: tuple[t
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=config.learning_rate, total_steps=steps)
     channels = tuple(model.input_spec.channels)
     best = TrainResult(copy.deepcopy(model.state_dict()), 0)
+    # Compiled for one batch shape only: the last, smaller batch of an epoch, the batch-norm
+    # pass and validation run eagerly, so no shape or mode ever triggers a recompile.
+    train_forward = torch.compile(model, dynamic=False) if config.compile else model
     best_loss, stale, seen, seconds = float("inf"), 0, 0, 0.0
     with Progress(console=console, transient=False) as progress:
         bar = progress.add_task(f"training {model.model_name}", total=config.epochs)
@@ -168,7 +177,7 @@ def fit(model: nn.Module, train: tuple[torch.Tensor, torch.Tensor], val: tuple[t
                         yb[flip] = flipped
                 xb, yb = xb.to(device), yb.to(device)
                 with autocast(device, config.precision):
-                    logits = model(xb)
+                    logits = (train_forward if len(index) == config.batch_size else model)(xb)
                 loss = _loss(model, logits.float(), yb, weights)
                 if aux is not None:
                     loss = loss + config.aux_weight * aux.loss(aux_train[index].to(device))
@@ -180,7 +189,8 @@ def fit(model: nn.Module, train: tuple[torch.Tensor, torch.Tensor], val: tuple[t
             # The batch-norm pass and the validation pass run at the training precision, in
             # training-sized batches: about 2.5 s less per epoch of unet_small than fp32 in batches of 256.
             with autocast(device, config.precision):
-                recalibrate_batch_norm(model, x_train, config.batch_size, device, seed=config.seed)
+                recalibrate_batch_norm(model, x_train, config.batch_size, device, config.bn_recalibration_images,
+                                       seed=config.seed)
                 seconds += time.perf_counter() - started
                 seen += len(order)
                 logits = predict_logits(model, x_val, config.batch_size, device).float()
