@@ -7,10 +7,14 @@ weights) on ``--images`` seeded random inputs and targets of the right shapes, o
 ``--threads`` CPU threads, and reports training images/s; then the median milliseconds of
 one single-image forward pass on one CPU thread (as the ``evaluate`` stage measures it).
 Accuracy is not measured here: the ``evaluate`` stage does that on real data. The last
-line of output is one JSON object.
+line of output is one JSON object. ``--compile auto`` (as ``train.compile``) compiles the
+models registered as faster so (``cnn_small``); their first epoch includes the 10 to 30 s
+of compiling, so compare compiled and eager rates over several epochs (``--epochs 8
+--images 4096``).
 
     python benchmarks/train_speed.py                       # every model, 2 threads
     python benchmarks/train_speed.py --models cnn_small --images 2048
+    python benchmarks/train_speed.py --models cnn_small --epochs 8 --images 4096 --compile false
 """
 
 from __future__ import annotations
@@ -40,6 +44,8 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2, help="torch CPU threads for training (default 2: the two-core target)")
     parser.add_argument("--precision", choices=("auto", "fp32", "bf16"), default="auto",
                         help="training forward pass, as train.precision (default auto)")
+    parser.add_argument("--compile", choices=("auto", "true", "false"), default="auto",
+                        help="torch.compile of the training steps, as train.compile (default auto: the models registered so)")
     parser.add_argument("--classes", type=int, default=5, help="classes (default 5: background, container, 3 modes)")
     args = parser.parse_args()
 
@@ -49,6 +55,7 @@ def main() -> None:
     from stages.evaluate import inference_ms
     from stages.models import MODELS, InputSpec, create_model
     from stages.models.trainer import TrainConfig, fit, native_bf16
+    from stages.train import resolve_compile
 
     torch.set_num_threads(args.threads)
     precision = args.precision if args.precision != "auto" else ("bf16" if native_bf16("cpu") else "fp32")
@@ -59,10 +66,12 @@ def main() -> None:
         model = create_model(name, num_classes=args.classes, input_spec=spec)
         train = _data(kind, args.images, args.classes, spec.height, seed=0)
         val = _data(kind, max(args.images // 16, 8), args.classes, spec.height, seed=1)
-        config = TrainConfig(epochs=args.epochs, patience=args.epochs + 1, device="cpu", precision=precision)
+        compiled = resolve_compile(args.compile if args.compile == "auto" else args.compile == "true", name, "cpu")
+        config = TrainConfig(epochs=args.epochs, patience=args.epochs + 1, device="cpu", precision=precision,
+                             compile=compiled)
         result = fit(model, train, val, config, Console(stderr=True, quiet=True))
         results[name] = {
-            "kind": kind,
+            "kind": kind, "compiled": compiled,
             "parameters": sum(p.numel() for p in model.parameters()),
             "train_images_per_s": round(result.images_per_s, 1),
             "inference_ms_one_core": inference_ms(model.eval(), val[0][0], runs=50),
