@@ -97,7 +97,7 @@ class TrainParams(Section):
         "auto", description="training forward pass: auto = bf16 autocast where the device has native bf16, else fp32")
     compile: bool | Literal["auto"] = Field(
         "auto", description="torch.compile the training steps: auto = models registered as faster compiled, on a CPU "
-                            "with a C++ compiler (the first epoch pays about 30 s to compile, once per input shape)")
+                            "with a C++ compiler (the first epoch pays 10 to 30 s to compile, once per input shape)")
     bn_recalibration_images: int = Field(
         512, ge=1, le=1_000_000, description="training images whose batch-norm statistics are recomputed before each "
                                              "validation (stages/models/trainer.py: recalibrate_batch_norm)")
