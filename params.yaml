@@ -179,6 +179,9 @@ render:                      # synthetic Kinect v1 depth of every 'ok' episode's
     elevation_deg: [45.0, 75.0]    # above the horizontal (90 = straight down)
     azimuth_deg: [-180.0, 180.0]   # about world z, from the container's x axis
     target_jitter_m: 0.05    # look-at point + U([-j, j]^3)
+  task_viewpoint:            # task -> the viewpoint keys that differ for it
+    clutter_placement: {distance_m: [0.7, 1.0], elevation_deg: [60.0, 88.0]}   # the smaller bin, seen closer and
+                             # from above, into it past the clutter: cnn_small 97.7 % (seed 1: 98.5 %) against 95.4 %
   kinect:                    # sensor model (stages/depth/kinect.py): every effect switchable
     projector_shadow: true
     disparity_noise: true

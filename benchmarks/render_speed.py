@@ -63,7 +63,7 @@ def _breakdown(root: Path, frames: int) -> dict[str, float]:
         t0 = time.perf_counter()
         model, data = task.final_scene(row, [o for o in objects if o["episode"] == row["episode"]], params.simulate.physics)
         centre = np.array([row["container_x_m"], row["container_y_m"], row["container_floor_z_m"] + row["container_height_m"] / 2])
-        view = sample_viewpoint(render.viewpoint, centre, row["container_yaw_rad"], episode_rng(0, "camera", row["episode"]))
+        view = sample_viewpoint(render.viewpoint_of("cuboid_placement"), centre, row["container_yaw_rad"], episode_rng(0, "camera", row["episode"]))
         t1 = time.perf_counter()
         cast = raycast(model, data, view.pose, render.intrinsics, render.max_depth_m, render.raycast_step_px)
         t2 = time.perf_counter()

@@ -54,6 +54,20 @@ def IntRange(lo: int, hi: int) -> Any:  # noqa: N802
     return Annotated[tuple[int, int], AfterValidator(_ordered_within(lo, hi))]
 
 
+def with_keys(section: M, keys: Mapping[str, Any]) -> M:
+    """``section`` with some of its keys replaced by ``keys``, validated as a whole.
+
+    The per-task overrides (``preprocess.task_bitmap``, ``render.task_viewpoint``) are such
+    partial sections. Raises ``ValueError`` naming each bad key and what was expected, so a
+    pydantic validator can re-raise it under the override's own key path.
+    """
+    try:
+        return type(section)(**{**section.model_dump(), **keys})
+    except ValidationError as error:
+        problems = "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in error.errors())
+        raise ValueError(problems) from None
+
+
 def _unwrap(annotation: Any) -> Any:
     """The model class inside ``Optional[...]`` / ``Annotated[...]``, or the annotation."""
     origin = typing.get_origin(annotation)

@@ -36,13 +36,13 @@ import cv2
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
-from pydantic import Field, ValidationError, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from pipeline.arrays import row_views
 from pipeline.artefacts import check_schema, read_parquet, read_provenance, staged_dir, write_parquet
 from pipeline.errors import ConfigError, InputError, SchemaError
 from pipeline.mcap_io import write_bytes_atomic
-from pipeline.params import Section, params_hash
+from pipeline.params import Section, params_hash, with_keys
 from pipeline.provenance import Provenance, file_digest
 from pipeline.runner import Shard, run_shards
 from pipeline.stage import STAGES, Stage, StageContext
@@ -85,15 +85,14 @@ class PreprocessParams(Section):
     def _bitmap_keys(cls, value: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
         for task, keys in value.items():
             try:
-                BitmapParams(**{**BitmapParams().model_dump(), **keys})
-            except ValidationError as error:
-                problems = "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in error.errors())
-                raise ValueError(f"{task}: {problems}") from None
+                with_keys(BitmapParams(), keys)
+            except ValueError as error:
+                raise ValueError(f"{task}: {error}") from None
         return value
 
     def bitmap_of(self, task: str) -> BitmapParams:
         """The bitmap and crop parameters of ``task``: ``bitmap`` with its ``task_bitmap`` keys."""
-        return BitmapParams(**{**self.bitmap.model_dump(), **self.task_bitmap.get(task, {})})
+        return with_keys(self.bitmap, self.task_bitmap.get(task, {}))
 
     def channels_of(self, task: str) -> tuple[str, ...]:
         """The channels ``task``'s preprocessed inputs hold, in order."""

@@ -32,12 +32,12 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
-from pydantic import Field, model_validator
+from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from pipeline.artefacts import read_parquet, staged_dir
 from pipeline.errors import InputError
 from pipeline.mcap_io import write_bytes_atomic
-from pipeline.params import Section, params_hash
+from pipeline.params import Section, params_hash, with_keys
 from pipeline.provenance import Provenance, file_digest
 from pipeline.registry import did_you_mean
 from pipeline.runner import Shard, episode_rng, make_shards, run_shards
@@ -67,6 +67,8 @@ class RenderParams(Section):
     seed: int = Field(0, ge=0, le=2**31 - 1, description="camera and sensor streams; another value: other views and noise")
     intrinsics: Intrinsics = Intrinsics()
     viewpoint: ViewpointParams = ViewpointParams()
+    task_viewpoint: dict[str, dict[str, Any]] = Field(
+        {}, description="task -> the viewpoint keys that differ for it (e.g. a closer, steeper camera)")
     kinect: KinectParams = KinectParams()
     # 1.2 cm rather than 2: the container's inner floor is 2 cm above the ground, and
     # the noise sigma near the container (1-1.8 m) is 2-5 mm. The ground holds most of the
@@ -81,17 +83,32 @@ class RenderParams(Section):
     min_valid_pixels: int = Field(500, ge=1, description="fewer measured pixels: flag 'sees_nothing'")
     point_cloud_stride_px: int = Field(4, ge=0, le=64, description="MCAP point cloud pixel spacing; 0: no cloud")
 
+    @field_validator("task_viewpoint")
+    @classmethod
+    def _viewpoint_keys(cls, value: dict[str, dict[str, Any]], info: ValidationInfo) -> dict[str, dict[str, Any]]:
+        for task, keys in value.items():
+            try:
+                with_keys(info.data.get("viewpoint", ViewpointParams()), keys)
+            except ValueError as error:
+                raise ValueError(f"{task}: {error}") from None
+        return value
+
     @model_validator(mode="after")
     def _consistent(self) -> "RenderParams":
-        for name in self.plane_removal_tasks:
-            if name not in TASKS:
-                raise ValueError(f"plane_removal_tasks: unknown task {name!r}.{did_you_mean(name, set(TASKS))}"
-                                 f" Known tasks: {', '.join(TASKS)}")
+        for key, names in (("plane_removal_tasks", self.plane_removal_tasks), ("task_viewpoint", self.task_viewpoint)):
+            for name in names:
+                if name not in TASKS:
+                    raise ValueError(f"{key}: unknown task {name!r}.{did_you_mean(name, set(TASKS))}"
+                                     f" Known tasks: {', '.join(TASKS)}")
         if self.min_valid_pixels < self.plane_removal.ransac_n:
             # A frame kept as 'ok' must have enough points for the plane fit.
             raise ValueError(f"min_valid_pixels: expected at least plane_removal.ransac_n = "
                              f"{self.plane_removal.ransac_n}, got {self.min_valid_pixels}")
         return self
+
+    def viewpoint_of(self, task: str) -> ViewpointParams:
+        """The viewpoint ranges of ``task``: ``viewpoint`` with its ``task_viewpoint`` keys."""
+        return with_keys(self.viewpoint, self.task_viewpoint.get(task, {}))
 
     def plane_params(self, task: str) -> PlaneRemovalParams:
         """Plane removal for ``task``: enabled when switched on and the task is listed."""
@@ -199,7 +216,7 @@ def render_frame(task_name: str, episode: dict, objects: tuple, physics: Any, pa
     centre = np.array([episode["container_x_m"], episode["container_y_m"],
                        episode["container_floor_z_m"] + episode["container_height_m"] / 2])
     stream = task_name if params.seed == 0 else f"{task_name}.{params.seed}"
-    view = sample_viewpoint(params.viewpoint, centre, episode["container_yaw_rad"],
+    view = sample_viewpoint(params.viewpoint_of(task_name), centre, episode["container_yaw_rad"],
                             episode_rng(seed, f"{stream}.camera", index))
     depth = np.full(intr.shape, np.nan, dtype=np.float32)
     mask = np.zeros(intr.shape, dtype=np.uint8)

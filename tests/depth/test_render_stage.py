@@ -247,3 +247,28 @@ def test_render_seed_gives_other_views_and_noise_of_the_same_scene(episodes):
     assert frames[0] == frames[1]  # deterministic
     assert frames[2]["distance_m"] != frames[0]["distance_m"] and frames[2]["depth_mm"] != frames[0]["depth_mm"]
     assert frames[2]["flag"] == FLAG_OK
+
+
+def test_a_task_can_have_a_viewpoint_of_its_own(episodes, tmp_path):
+    root = copy_of(episodes, tmp_path / "root")
+    override = f"render.task_viewpoint={{{TASK}: {{distance_m: [0.8, 0.9], elevation_deg: [80.0, 85.0]}}}}"
+    params = load_project_params(root / "params.yaml", [override])
+    assert params.render.viewpoint_of(TASK).distance_m == (0.8, 0.9)
+    assert params.render.viewpoint_of(TASK).azimuth_deg == params.render.viewpoint.azimuth_deg  # the rest: viewpoint's
+    assert params.render.viewpoint_of("stacking") == params.render.viewpoint
+    summary(root, "render", override)
+    for row in frames(root):
+        assert 0.8 <= row["distance_m"] <= 0.9 and 80.0 <= row["elevation_deg"] <= 85.0
+
+
+@pytest.mark.parametrize(("override", "expected"), [
+    ("{cuboid_placement: {distance_m: [1.2, 0.9]}}", "cuboid_placement: distance_m: Value error, min 1.2 is above max 0.9"),
+    ("{cuboid_placement: {distanse_m: [1.0, 1.2]}}", "cuboid_placement: distanse_m: Extra inputs are not permitted"),
+    ("{cuboid_placment: {distance_m: [1.0, 1.2]}}", "task_viewpoint: unknown task 'cuboid_placment'. Did you mean"),
+])
+def test_a_bad_task_viewpoint_fails_before_any_work(episodes, tmp_path, capsys, override, expected):
+    root = copy_of(episodes, tmp_path / "root")
+    assert run(root, "render", "--set", f"render.task_viewpoint={override}") == 2
+    err = capsys.readouterr().err
+    assert "render" in err and expected in err
+    assert not (root / "datasets" / TASK / "depth").exists()
