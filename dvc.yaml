@@ -197,6 +197,7 @@ stages:
         - train.precision
         - train.compile
         - train.bn_recalibration_images
+        - train.channels_last
         - train.aux_features
         - train.aux_weight
         - preprocess
@@ -263,6 +264,7 @@ stages:
         - train.precision
         - train.compile
         - train.bn_recalibration_images
+        - train.channels_last
         - train.aux_features
         - train.aux_weight
         - preprocess

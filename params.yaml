@@ -259,6 +259,7 @@ train:                       # outcome models (stages/models: outcome list shows
   task_epochs:               # task -> epochs instead: the YCB tasks' models still improve after 12
     clutter_placement: 30    # (clutter with container_distance: 95.8 % after 20, 96.6 % after 30)
     stacking: 20
+    cuboid_placement: 9      # unet_small: a third less training than 12 (the time budget of make repro)
     cuboid_placement_single: 6   # 99.4 % after 6 as after 12 on 10,000 episodes, in half the time; 99.2 % on 5,000
   batch_size: 64
   learning_rate: 0.002
@@ -279,6 +280,8 @@ train:                       # outcome models (stages/models: outcome list shows
   compile: auto              # torch.compile the training steps of models registered as faster so, on a CPU with g++
                              # (cnn_small: 25 % more images/s on 2 cores; true / false to force)
   bn_recalibration_images: 512   # batch-norm statistics recomputed from this many training images before each validation
+  channels_last: true        # NHWC memory layout while training: the same arithmetic, faster CPU kernels for thin
+                             # layers (unet_small 25 %, compiled cnn_small 10 % more images/s on 2 cores)
 
 evaluate:
   presence_min_pixels: 20    # a predicted mode counts as present from this many pixels

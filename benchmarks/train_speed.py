@@ -15,6 +15,7 @@ of compiling, so compare compiled and eager rates over several epochs (``--epoch
     python benchmarks/train_speed.py                       # every model, 2 threads
     python benchmarks/train_speed.py --models cnn_small --images 2048
     python benchmarks/train_speed.py --models cnn_small --epochs 8 --images 4096 --compile false
+    python benchmarks/train_speed.py --models unet_small --channels-last false   # NCHW, to compare
 """
 
 from __future__ import annotations
@@ -47,6 +48,8 @@ def main() -> None:
     parser.add_argument("--compile", choices=("auto", "true", "false"), default="auto",
                         help="torch.compile of the training steps, as train.compile (default auto: the models registered so)")
     parser.add_argument("--classes", type=int, default=5, help="classes (default 5: background, container, 3 modes)")
+    parser.add_argument("--channels-last", choices=("true", "false"), default="true",
+                        help="NHWC memory layout while training, as train.channels_last (default true)")
     args = parser.parse_args()
 
     import torch
@@ -68,10 +71,10 @@ def main() -> None:
         val = _data(kind, max(args.images // 16, 8), args.classes, spec.height, seed=1)
         compiled = resolve_compile(args.compile if args.compile == "auto" else args.compile == "true", name, "cpu")
         config = TrainConfig(epochs=args.epochs, patience=args.epochs + 1, device="cpu", precision=precision,
-                             compile=compiled)
+                             compile=compiled, channels_last=args.channels_last == "true")
         result = fit(model, train, val, config, Console(stderr=True, quiet=True))
         results[name] = {
-            "kind": kind, "compiled": compiled,
+            "kind": kind, "compiled": compiled, "channels_last": config.channels_last,
             "parameters": sum(p.numel() for p in model.parameters()),
             "train_images_per_s": round(result.images_per_s, 1),
             "inference_ms_one_core": inference_ms(model.eval(), val[0][0], runs=50),

@@ -101,6 +101,9 @@ class TrainParams(Section):
     bn_recalibration_images: int = Field(
         512, ge=1, le=1_000_000, description="training images whose batch-norm statistics are recomputed before each "
                                              "validation (stages/models/trainer.py: recalibrate_batch_norm)")
+    channels_last: bool = Field(
+        True, description="train in NHWC memory layout: the same arithmetic, faster CPU kernels for thin layers "
+                          "(unet_small 25 %, compiled cnn_small 10 % more images/s on 2 cores)")
     aux_features: dict[str, tuple[str, ...]] = Field(
         {}, description="task -> outcome features its classifiers also regress while training (stages/models/auxiliary.py)")
     aux_weight: float = Field(1.0, ge=0.0, le=100.0, description="weight of that regression loss beside the cross-entropy")
@@ -261,7 +264,8 @@ def run(ctx: StageContext) -> dict[str, Any]:
     precision = params.precision if params.precision != "auto" else ("bf16" if native_bf16(device) else "fp32")
     config = TrainConfig(spec_of_run.epochs or params.epochs, params.batch_size, params.learning_rate, params.weight_decay, params.patience,
                          seed, device, params.class_weighting, params.flip_augment, precision, params.aux_weight,
-                         resolve_compile(params.compile, name, device), params.bn_recalibration_images)
+                         resolve_compile(params.compile, name, device), params.bn_recalibration_images,
+                         channels_last=params.channels_last)
     aux = auxiliary_of(ctx, data, ~val.numpy()) if kind == "classifier" else None
     result = fit(model, (data.x[~val], data.y[~val]), (data.x[val], data.y[val]), config, ctx.console,
                  aux_train=None if aux is None else aux.values[~val])
