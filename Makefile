@@ -9,11 +9,14 @@ STAMP := $(VENV)/.installed-stamp
 
 .PHONY: install repro test benchmarks clean-venv
 
+# pip --no-compile: Python writes the .pyc of what it imports on first use; compiling every
+# installed file up front (torch, open3d, dvc) took 1.5 of the install's 4 CPU minutes.
+# Chromium (the report's browser test) is installed by make test only.
 $(STAMP): pyproject.toml scripts/install-system-deps.sh
 	bash scripts/install-system-deps.sh
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --disable-pip-version-check --upgrade pip
-	$(BIN)/python -m pip install -q --disable-pip-version-check -e ".[dev]"
+	$(BIN)/python -m pip install -q --disable-pip-version-check --no-compile -e ".[dev]"
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -27,6 +30,7 @@ repro: install
 	@echo "Inspect any of them with: $(BIN)/outcome show PATH"
 
 test: install
+	bash scripts/install-system-deps.sh --test
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python -m pytest
 
 benchmarks: install

@@ -3,10 +3,18 @@
 #   libusb-1.0-0                 Open3D imports it
 #   libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri libgomp1
 #                                MuJoCo's headless renderer (EGL on Mesa's CPU driver), OpenCV
-#   chromium                     the labeller's report is tested in a headless browser
 #   g++                          torch.compile of the training steps on a CPU (train.compile)
+# and with --test, for the test suite only:
+#   chromium                     the labeller's report is tested in a headless browser
 # Idempotent: does nothing when every library is already present.
 set -euo pipefail
+
+with_test_tools=false
+case "${1:-}" in
+  "") ;;
+  --test) with_test_tools=true ;;
+  *) echo "usage: $0 [--test]   (--test: also what the test suite needs)" >&2; exit 2 ;;
+esac
 
 need=()
 have_lib() { ldconfig -p 2>/dev/null | grep -q "$1"; }
@@ -17,7 +25,9 @@ have_lib "libGL.so.1" || need+=(libgl1)
 have_lib "libgomp.so.1" || need+=(libgomp1)
 have_lib "libEGL_mesa.so.0" || need+=(libegl-mesa0)
 ls /usr/lib/*/dri/swrast_dri.so >/dev/null 2>&1 || ls /usr/lib/*/dri/kms_swrast_dri.so >/dev/null 2>&1 || need+=(libgl1-mesa-dri)
-command -v chromium >/dev/null 2>&1 || need+=(chromium)
+if $with_test_tools; then
+  command -v chromium >/dev/null 2>&1 || need+=(chromium)
+fi
 
 if [ ${#need[@]} -eq 0 ]; then
   exit 0
