@@ -101,9 +101,9 @@ class TrainParams(Section):
     bn_recalibration_images: int = Field(
         512, ge=1, le=1_000_000, description="training images whose batch-norm statistics are recomputed before each "
                                              "validation (stages/models/trainer.py: recalibrate_batch_norm)")
-    channels_last: bool = Field(
-        True, description="train in NHWC memory layout: the same arithmetic, faster CPU kernels for thin layers "
-                          "(unet_small 25 %, compiled cnn_small 10 % more images/s on 2 cores)")
+    channels_last: bool | Literal["auto"] = Field(
+        "auto", description="train in NHWC memory layout, the same arithmetic: auto = when training in fp32 on a CPU "
+                            "(unet_small 25 %, compiled cnn_small 10 % more images/s on 2 cores; slower under bf16)")
     aux_features: dict[str, tuple[str, ...]] = Field(
         {}, description="task -> outcome features its classifiers also regress while training (stages/models/auxiliary.py)")
     aux_weight: float = Field(1.0, ge=0.0, le=100.0, description="weight of that regression loss beside the cross-entropy")
@@ -151,6 +151,19 @@ def resolve_compile(setting: bool | str, model: str, device: str) -> bool:
     if setting and device == "cpu" and not has_compiler:
         raise ConfigError("train.compile = true: torch.compile on a CPU needs a C++ compiler (g++ or clang++, or $CXX); "
                           "none is on PATH. Install one (apt-get install g++) or set train.compile=auto")
+    return bool(setting)
+
+
+def resolve_channels_last(setting: bool | str, precision: str, device: str) -> bool:
+    """Whether training keeps weights and batches in NHWC memory layout (``train.channels_last``).
+
+    ``auto``: in fp32 on a CPU, where oneDNN's NHWC kernels ran the thin layers of
+    ``unet_small`` 1.25 and compiled ``cnn_small`` 1.1 times faster (2-core AVX-512 Xeon),
+    not under bf16 autocast, where both ran slower so, nor on CUDA, which was not measured.
+    ``resnet_slim`` is NHWC whatever this says (:mod:`stages.models.resnet`).
+    """
+    if setting == "auto":
+        return precision == "fp32" and device == "cpu"
     return bool(setting)
 
 
@@ -265,7 +278,7 @@ def run(ctx: StageContext) -> dict[str, Any]:
     config = TrainConfig(spec_of_run.epochs or params.epochs, params.batch_size, params.learning_rate, params.weight_decay, params.patience,
                          seed, device, params.class_weighting, params.flip_augment, precision, params.aux_weight,
                          resolve_compile(params.compile, name, device), params.bn_recalibration_images,
-                         channels_last=params.channels_last)
+                         channels_last=resolve_channels_last(params.channels_last, precision, device))
     aux = auxiliary_of(ctx, data, ~val.numpy()) if kind == "classifier" else None
     result = fit(model, (data.x[~val], data.y[~val]), (data.x[val], data.y[val]), config, ctx.console,
                  aux_train=None if aux is None else aux.values[~val])
@@ -276,7 +289,7 @@ def run(ctx: StageContext) -> dict[str, Any]:
         params=params.model_dump(mode="json"), params_hash=params_hash(params), task=ctx.task, variant=spec_of_run.variant,
         data={str(folder.relative_to(ctx.root)): file_digest(folder)},
         history=result.history, best_epoch=result.best_epoch, train_images_per_s=round(result.images_per_s, 1),
-        precision=precision, seed=seed, compiled=config.compile,
+        precision=precision, seed=seed, compiled=config.compile, channels_last=config.channels_last,
         images={"train": int((~val).sum()), "validation": int(val.sum())},
         # what outcome predict needs to turn a raw depth image into this model's input
         preprocess={**ctx.params.preprocess.model_dump(mode="json"),  # with this task's own bitmap and crop
@@ -291,7 +304,8 @@ def run(ctx: StageContext) -> dict[str, Any]:
         writer.writerows(result.history)
     last = result.history[result.best_epoch - 1]
     return {
-        "model": f"{name} ({kind})", "classes": ", ".join(data.classes), "device": f"{device}, {precision}" + (", compiled" if config.compile else ""),
+        "model": f"{name} ({kind})", "classes": ", ".join(data.classes), "device": f"{device}, {precision}" + (", compiled" if config.compile else "")
+                  + (", NHWC" if config.channels_last else ""),
         "images": f"{int((~val).sum())} train, {int(val.sum())} validation",
         "best epoch": f"{result.best_epoch} of {len(result.history)}",
         "auxiliary targets": ", ".join(aux.names) if aux is not None else "none",

@@ -7,6 +7,7 @@ import torch
 
 from stages.models import InputSpec, create_model
 from stages.models.trainer import TrainConfig, fit
+from stages.train import resolve_channels_last
 
 SPEC = InputSpec(channels=("gx", "gy", "magnitude"), height=32, width=32)
 
@@ -59,3 +60,11 @@ def test_channels_last_training_tracks_nchw_and_returns_nchw_weights(name):
         assert a["val_loss"] == pytest.approx(b["val_loss"], rel=5e-3)
     weight = next(p for p in nhwc_model.parameters() if p.dim() == 4)
     assert weight.is_contiguous() and not weight.is_contiguous(memory_format=torch.channels_last)
+
+
+def test_auto_trains_nhwc_in_fp32_on_a_cpu_only():
+    assert resolve_channels_last("auto", "fp32", "cpu") is True
+    assert resolve_channels_last("auto", "bf16", "cpu") is False  # measured slower so under bf16 autocast
+    assert resolve_channels_last("auto", "fp32", "cuda") is False
+    assert resolve_channels_last(True, "bf16", "cpu") is True
+    assert resolve_channels_last(False, "fp32", "cpu") is False
