@@ -280,8 +280,8 @@ train:                       # outcome models (stages/models: outcome list shows
   compile: auto              # torch.compile the training steps of models registered as faster so, on a CPU with g++
                              # (cnn_small: 25 % more images/s on 2 cores; true / false to force)
   bn_recalibration_images: 512   # batch-norm statistics recomputed from this many training images before each validation
-  channels_last: auto        # NHWC memory layout while training, the same arithmetic; auto: in fp32 on a CPU (unet_small
-                             # 25 %, compiled cnn_small 10 % more images/s on 2 cores; both slower so under bf16)
+  channels_last: auto        # NHWC memory layout while training, the same arithmetic; auto: the models registered as
+                             # faster so (unet_small: 25 % more images/s on 2 cores), in fp32 on a CPU (slower under bf16)
 
 evaluate:
   presence_min_pixels: 20    # a predicted mode counts as present from this many pixels

@@ -102,8 +102,8 @@ class TrainParams(Section):
         512, ge=1, le=1_000_000, description="training images whose batch-norm statistics are recomputed before each "
                                              "validation (stages/models/trainer.py: recalibrate_batch_norm)")
     channels_last: bool | Literal["auto"] = Field(
-        "auto", description="train in NHWC memory layout, the same arithmetic: auto = when training in fp32 on a CPU "
-                            "(unet_small 25 %, compiled cnn_small 10 % more images/s on 2 cores; slower under bf16)")
+        "auto", description="train in NHWC memory layout, the same arithmetic: auto = the models registered as faster "
+                            "so (unet_small: 25 % more images/s on 2 cores), in fp32 on a CPU (slower under bf16)")
     aux_features: dict[str, tuple[str, ...]] = Field(
         {}, description="task -> outcome features its classifiers also regress while training (stages/models/auxiliary.py)")
     aux_weight: float = Field(1.0, ge=0.0, le=100.0, description="weight of that regression loss beside the cross-entropy")
@@ -154,16 +154,19 @@ def resolve_compile(setting: bool | str, model: str, device: str) -> bool:
     return bool(setting)
 
 
-def resolve_channels_last(setting: bool | str, precision: str, device: str) -> bool:
-    """Whether training keeps weights and batches in NHWC memory layout (``train.channels_last``).
+def resolve_channels_last(setting: bool | str, model: str, precision: str, device: str) -> bool:
+    """Whether ``model`` trains with weights and batches in NHWC memory layout (``train.channels_last``).
 
-    ``auto``: in fp32 on a CPU, where oneDNN's NHWC kernels ran the thin layers of
-    ``unet_small`` 1.25 and compiled ``cnn_small`` 1.1 times faster (2-core AVX-512 Xeon),
-    not under bf16 autocast, where both ran slower so, nor on CUDA, which was not measured.
-    ``resnet_slim`` is NHWC whatever this says (:mod:`stages.models.resnet`).
+    ``auto``: the models registered so (``unet_small``: oneDNN's NHWC kernels train its
+    thin layers 1.25 times faster), in fp32 on a CPU; not under bf16 autocast, where it ran
+    slower so, nor on CUDA, which was not measured. Compiled ``cnn_small`` gained 10 % so,
+    too little to change the weights of its measured defaults for. ``resnet_slim`` is NHWC
+    whatever this says (:mod:`stages.models.resnet`).
     """
+    from stages.models import MODELS
+
     if setting == "auto":
-        return precision == "fp32" and device == "cpu"
+        return MODELS.get(model).channels_last and precision == "fp32" and device == "cpu"
     return bool(setting)
 
 
@@ -278,7 +281,7 @@ def run(ctx: StageContext) -> dict[str, Any]:
     config = TrainConfig(spec_of_run.epochs or params.epochs, params.batch_size, params.learning_rate, params.weight_decay, params.patience,
                          seed, device, params.class_weighting, params.flip_augment, precision, params.aux_weight,
                          resolve_compile(params.compile, name, device), params.bn_recalibration_images,
-                         channels_last=resolve_channels_last(params.channels_last, precision, device))
+                         channels_last=resolve_channels_last(params.channels_last, name, precision, device))
     aux = auxiliary_of(ctx, data, ~val.numpy()) if kind == "classifier" else None
     result = fit(model, (data.x[~val], data.y[~val]), (data.x[val], data.y[val]), config, ctx.console,
                  aux_train=None if aux is None else aux.values[~val])

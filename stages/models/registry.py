@@ -58,6 +58,7 @@ class ModelEntry:
     doc: str
     assembled: bool = False  # built from trained models (an ensemble), never trained itself
     compiles: bool = False  # trains measurably faster under torch.compile on a CPU (train.compile: auto)
+    channels_last: bool = False  # trains measurably faster in NHWC layout in fp32 on a CPU (train.channels_last: auto)
 
 
 MODELS: Registry[ModelEntry] = Registry("model")
@@ -73,18 +74,19 @@ def load_architectures() -> Registry[ModelEntry]:
     return MODELS
 
 
-def register_model(kind: str, assembled: bool = False,
-                   compiles: bool = False) -> Callable[[Callable[..., nn.Module]], Callable[..., nn.Module]]:
+def register_model(kind: str, assembled: bool = False, compiles: bool = False,
+                   channels_last: bool = False) -> Callable[[Callable[..., nn.Module]], Callable[..., nn.Module]]:
     """Register a builder ``fn(num_classes, input_spec, **kwargs) -> nn.Module`` under its name;
     ``assembled``: a model made of trained models (:mod:`stages.models.ensemble`), which the
     train stage refuses; ``compiles``: training it through ``torch.compile`` was measured
-    faster on a CPU, so ``train.compile: auto`` compiles it."""
+    faster on a CPU, so ``train.compile: auto`` compiles it; ``channels_last``: training it in
+    NHWC memory layout was measured faster in fp32 on a CPU (``train.channels_last: auto``)."""
     if kind not in KINDS:
         raise ValueError(f"model kind must be one of {KINDS}, not {kind!r}")
 
     def decorate(builder: Callable[..., nn.Module]) -> Callable[..., nn.Module]:
         MODELS.add(builder.__name__, ModelEntry(builder, kind, (builder.__doc__ or "").strip().split("\n")[0], assembled,
-                                                compiles))
+                                                compiles, channels_last))
         return builder
 
     return decorate

@@ -39,7 +39,7 @@ class TrainConfig:
     aux_weight: float = 1.0  # weight of the auxiliary regression loss, when fit() is given targets
     compile: bool = False  # torch.compile the full-size training batches' forward and backward
     bn_recalibration_images: int = 512  # training images of the batch-norm pass before each validation
-    channels_last: bool = False  # train in NHWC memory layout (same arithmetic, faster CPU kernels for thin layers)
+    channels_last: bool = False  # weights and batches in NHWC memory layout: the same arithmetic, other kernels
 
 
 @dataclass
@@ -146,10 +146,10 @@ def fit(model: nn.Module, train: tuple[torch.Tensor, torch.Tensor], val: tuple[t
     x_train, y_train = train
     x_val, y_val = val
     device = config.device
-    # NHWC only changes where each value sits in memory, not what is computed; oneDNN's
-    # kernels for it are faster on thin layers (unet_small 25 %, compiled cnn_small 10 % more
-    # training images/s on 2 cores; resnet_slim unchanged). Inputs stay NCHW and are
-    # converted per batch; the returned weights and model are NCHW again.
+    # NHWC only changes where each value sits in memory, not what is computed (the kernels
+    # sum in another order); in fp32 oneDNN's NHWC kernels train unet_small's thin layers
+    # 1.25 times faster on 2 cores. Inputs stay NCHW and are converted per batch; the
+    # returned weights and model are NCHW again.
     memory_format = torch.channels_last if config.channels_last else torch.contiguous_format
     model.to(device, memory_format=memory_format)
     weights = class_weights(y_train, model.num_classes, config.class_weighting)

@@ -62,9 +62,10 @@ def test_channels_last_training_tracks_nchw_and_returns_nchw_weights(name):
     assert weight.is_contiguous() and not weight.is_contiguous(memory_format=torch.channels_last)
 
 
-def test_auto_trains_nhwc_in_fp32_on_a_cpu_only():
-    assert resolve_channels_last("auto", "fp32", "cpu") is True
-    assert resolve_channels_last("auto", "bf16", "cpu") is False  # measured slower so under bf16 autocast
-    assert resolve_channels_last("auto", "fp32", "cuda") is False
-    assert resolve_channels_last(True, "bf16", "cpu") is True
-    assert resolve_channels_last(False, "fp32", "cpu") is False
+def test_auto_trains_the_registered_models_nhwc_in_fp32_on_a_cpu_only():
+    assert resolve_channels_last("auto", "unet_small", "fp32", "cpu") is True
+    assert resolve_channels_last("auto", "cnn_small", "fp32", "cpu") is False
+    assert resolve_channels_last("auto", "unet_small", "bf16", "cpu") is False  # measured slower so under bf16
+    assert resolve_channels_last("auto", "unet_small", "fp32", "cuda") is False
+    assert resolve_channels_last(True, "cnn_small", "bf16", "cpu") is True
+    assert resolve_channels_last(False, "unet_small", "fp32", "cpu") is False
