@@ -29,7 +29,11 @@ def write_params(root: Path, **task_overrides) -> Path:
         params["tasks"][name].update({"episodes": 24, "assets_dir": str(REPO / "assets" / "ycb")})
     params["simulate"]["shard_episodes"] = 8
     # Small and quick everywhere else too: the stages have tests of their own.
-    params["train"].update({"epochs": 2, "threads": 1, "validation_share": 0.25})
+    # Two epochs for every model, variants included, and eager: compiling each input shape
+    # costs more than training these few images (train.compile has tests of its own).
+    params["train"].update({"epochs": 2, "task_epochs": {}, "compile": False, "threads": 1, "validation_share": 0.25})
+    for variant in params["train"]["variants"].values():
+        variant.pop("epochs", None)
     params["evaluate"]["timing_runs"] = 5
     if "piles" in params["tasks"]:
         params["tasks"]["piles"]["episodes"] = 2
