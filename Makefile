@@ -9,14 +9,14 @@ STAMP := $(VENV)/.installed-stamp
 
 .PHONY: install repro test benchmarks clean-venv
 
-# pip --no-compile: Python writes the .pyc of what it imports on first use; compiling every
-# installed file up front (torch, open3d, dvc) took 1.5 of the install's 4 CPU minutes.
-# Chromium (the report's browser test) is installed by make test only.
+# pip byte-compiles what it installs (1.5 of its 4 CPU minutes on a slow two-core host):
+# with --no-compile, where PYTHONDONTWRITEBYTECODE is set, every stage's import of torch,
+# dask and MuJoCo took 14 s instead of 7. Chromium (the report's test) comes with make test.
 $(STAMP): pyproject.toml scripts/install-system-deps.sh
 	bash scripts/install-system-deps.sh
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --disable-pip-version-check --upgrade pip
-	$(BIN)/python -m pip install -q --disable-pip-version-check --no-compile -e ".[dev]"
+	$(BIN)/python -m pip install -q --disable-pip-version-check -e ".[dev]"
 	touch $(STAMP)
 
 install: $(STAMP)
