@@ -21,11 +21,13 @@ COPIED = ("pipeline", "stages", "schemas", "labels", "assets", "dvc.yaml", ".dvc
 
 def _dvc(cwd: Path, *args: str) -> subprocess.CompletedProcess:
     bin_dir = Path(sys.executable).parent
+    # A guard against a hung stage, not a speed limit: the tiny pipeline has some 50 stages,
+    # each a process importing torch, and took 330 s to over 600 s on slow two-core hosts.
     # In-process shards: a dask cluster per stage would cost more than these tiny stages
     # (the runner's own tests use real clusters).
     env = {**os.environ, "PATH": f"{bin_dir}{os.pathsep}{os.environ['PATH']}", "DVC_NO_ANALYTICS": "1",
            "OUTCOME_WORKERS": "0"}
-    return subprocess.run([str(bin_dir / "dvc"), *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
+    return subprocess.run([str(bin_dir / "dvc"), *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=1800)
 
 
 def _copy_project(dest: Path) -> None:
