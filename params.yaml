@@ -221,6 +221,8 @@ render:                      # synthetic Kinect v1 depth of every 'ok' episode's
     refine_iterations: 3
   plane_removal_tasks: [cuboid_placement, cuboid_placement_single]   # the A1 scenes
   raycast_step_px: 3         # coarse rays every 3 px, exact rays at edges (stages/depth/raycast.py)
+  raycaster: embree          # boxes and meshes as triangles through Open3D's Embree (MuJoCo's hits, faster);
+                             # mujoco: mj_multiRay. Scenes with curved primitives always use mujoco
   max_depth_m: 10.0          # ideal depth beyond this = nothing hit
   min_valid_pixels: 500      # fewer measured pixels: frame flagged 'sees_nothing'
   point_cloud_stride_px: 4   # MCAP point cloud of every 4th pixel; 0 = none

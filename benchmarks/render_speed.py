@@ -65,7 +65,8 @@ def _breakdown(root: Path, frames: int) -> dict[str, float]:
         centre = np.array([row["container_x_m"], row["container_y_m"], row["container_floor_z_m"] + row["container_height_m"] / 2])
         view = sample_viewpoint(render.viewpoint_of("cuboid_placement"), centre, row["container_yaw_rad"], episode_rng(0, "camera", row["episode"]))
         t1 = time.perf_counter()
-        cast = raycast(model, data, view.pose, render.intrinsics, render.max_depth_m, render.raycast_step_px)
+        cast = raycast(model, data, view.pose, render.intrinsics, render.max_depth_m, render.raycast_step_px,
+                       backend=render.raycaster)
         t2 = time.perf_counter()
         measured = simulate_kinect(cast.depth_m, render.intrinsics, render.kinect, episode_rng(0, "kinect", row["episode"]))
         t3 = time.perf_counter()

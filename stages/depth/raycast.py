@@ -1,24 +1,27 @@
 """Pixel-wise ray casting of a MuJoCo scene: ideal depth and an instance mask.
 
 Every pixel's ray ``((u - cx) / fx, (v - cy) / fy, 1)`` (camera frame, unit z, see
-:mod:`stages.depth.camera`) is rotated into the world and intersected with the scene by
-``mujoco.mj_multiRay``. MuJoCo returns the hit distance in units of the ray vector, and
-the vector has unit z in the camera frame, so that distance *is* the depth z.
+:mod:`stages.depth.camera`) is intersected with the scene. The hit distance is in units of the ray vector, and the
+vector has unit z in the camera frame, so that distance *is* the depth z.
 
-Speed (a documented choice): ``mj_multiRay`` costs 0.1-0.15 us per ray on these scenes,
-so a full 640x480 cast takes 30-45 ms of a core, most of the 50 ms a frame may take at
-40 frames/s on two cores. With ``step_px = s > 1`` only every s-th pixel of every s-th
-row is sampled first: planes (the ground) in closed form, and the samples inside the
-projected bounding boxes of the other geoms through ``mj_multiRay``, with surface
-normals. A cell of s x s pixels whose four corner samples hit the same geom with the
-same normal sees one planar face; there the inverse depth 1/z, which is linear in
-(u, v) on a plane, is interpolated bilinearly, which is exact. Every pixel of every other
-cell (silhouettes, creases, the last rows and columns) is cast through MuJoCo. The
+Two casters answer the rays. ``backend="embree"`` (the default) hands scenes of planes,
+boxes and meshes to :mod:`stages.depth.triangle_caster` (Embree, through Open3D), with
+planes in closed form here; it finds MuJoCo's hits (depths within micrometres) at less
+than half the cost on the YCB meshes. Scenes with curved primitives, and
+``backend="mujoco"``, go through ``mujoco.mj_multiRay``.
+
+Speed (a documented choice): with ``step_px = s > 1`` only every s-th pixel of every
+s-th row is sampled first: planes (the ground) in closed form, and the samples inside the
+projected bounding boxes of the other geoms through the caster, with a face number per
+hit. A cell of s x s pixels whose four corner samples hit the same face of the same geom
+sees one planar face; there the inverse depth 1/z, which is linear in (u, v) on a plane,
+is interpolated bilinearly, which is exact. Every pixel of every other cell (silhouettes,
+creases, mesh triangles smaller than a cell, the last rows and columns) is cast. The
 images are exact except where a feature narrower than s pixels slips between the four
 corner samples of a cell; at the default s = 3 that is a feature under 3 px (8 mm at
-1.6 m), below the Kinect's own resolution (its matching window is about 9 px). About a
-tenth of the rays go through MuJoCo: 8-10 ms a frame. The test suite compares s = 2 and
-3 with s = 1 (every ray cast by MuJoCo).
+1.6 m), below the Kinect's own resolution (its matching window is about 9 px). On the
+cuboid and the YCB clutter scenes about 12 % of the rays are cast.
+The test suite compares s = 2 and 3 with s = 1 (every ray cast), and the two casters.
 
 Instance mask (uint8, :mod:`schemas.depth`): 0 nothing hit, 1 ground (geom ``ground``),
 2 container (geoms ``container/<part>`` or of body ``container``), 3 + i object i (geoms
@@ -36,9 +39,11 @@ import numpy as np
 from pipeline.errors import InputError
 from schemas.depth import MASK_CONTAINER, MASK_FIRST_OBJECT, MASK_GROUND
 from stages.depth.camera import Intrinsics, pixel_rays
+from stages.depth.triangle_caster import triangle_caster
 from stages.depth.viewpoint import CameraPose
 
 _OBJECT_BODY = re.compile(r"o(\d+)$")
+RAYCASTERS = ("embree", "mujoco")
 _NO_SAMPLE = -2  # geom id of the padding beyond the last coarse row / column
 _NEAR_M = 1e-3  # bounding-box corners nearer than this count as behind the camera
 _NORMAL_TOL = 1e-9  # MuJoCo gives one face the same normal to the last bits; this only absorbs rounding
@@ -91,33 +96,65 @@ def geom_labels(model: mujoco.MjModel) -> np.ndarray:
     return labels
 
 
-def _cast(model, data, pose: CameraPose, rays_cam: np.ndarray, max_depth_m: float, cutoff_m: float, normals: bool):
-    """``mj_multiRay`` of (n, 3) camera-frame rays: geom ids (-1: none), depths (inf: none), normals.
+class _MujocoCaster:
+    """``mj_multiRay`` from the camera centre of ``pose``: every geom type, planes included."""
 
-    ``cutoff_m`` lets MuJoCo skip geoms farther than that from the camera.
-    """
-    n = rays_cam.shape[0]
-    geom = np.empty(n, dtype=np.int32)
-    dist = np.empty(n, dtype=np.float64)
-    normal = np.zeros(3 * n, dtype=np.float64) if normals else None
-    if n:
-        # Elementwise rather than a BLAS matmul: for tall (n, 3) x (3, 3) products OpenBLAS
-        # may start threads, which only contend with the other worker on a small machine.
-        vec = np.empty((n, 3), dtype=np.float64)
-        x, y = rays_cam[:, 0], rays_cam[:, 1]  # z is 1
-        for k in range(3):
-            r = pose.rotation[k]
-            np.add(r[0] * x, r[1] * y + r[2], out=vec[:, k])
-        # geomgroup None: every group; flg_static 1: the container is static; bodyexclude -1: none.
-        mujoco.mj_multiRay(model, data, pose.position, vec.ravel(), None, 1, -1, geom, dist, normal, n, cutoff_m)
-    missed = (geom < 0) | (dist > max_depth_m)
-    geom[missed] = -1
-    dist[missed] = np.inf
-    return geom, dist, (normal.reshape(n, 3) if normals else None)
+    includes_planes = True
+
+    def __init__(self, model, data, pose: CameraPose, cutoff_m: float):
+        self.model, self.data, self.pose, self.cutoff_m = model, data, pose, cutoff_m
+
+    def cast(self, rays_cam: np.ndarray, max_depth_m: float, faces: bool = True):
+        """Geom ids (-1: none), depths (inf: none) and face keys (:func:`_face_key`; None
+        without ``faces``) of (n, 3) unit-z camera-frame rays. ``cutoff_m`` lets MuJoCo skip
+        geoms farther than that from the camera."""
+        n = rays_cam.shape[0]
+        geom = np.empty(n, dtype=np.int32)
+        dist = np.empty(n, dtype=np.float64)
+        normal = np.zeros(3 * n, dtype=np.float64) if faces else None
+        if n:
+            # Elementwise rather than a BLAS matmul: for tall (n, 3) x (3, 3) products OpenBLAS
+            # may start threads, which only contend with the other worker on a small machine.
+            vec = np.empty((n, 3), dtype=np.float64)
+            x, y = rays_cam[:, 0], rays_cam[:, 1]  # z is 1
+            for k in range(3):
+                r = self.pose.rotation[k]
+                np.add(r[0] * x, r[1] * y + r[2], out=vec[:, k])
+            # geomgroup None: every group; flg_static 1: the container is static; bodyexclude -1: none.
+            mujoco.mj_multiRay(self.model, self.data, self.pose.position, vec.ravel(), None, 1, -1, geom, dist, normal, n,
+                               self.cutoff_m)
+        missed = (geom < 0) | (dist > max_depth_m)
+        geom[missed] = -1
+        dist[missed] = np.inf
+        return geom, dist, (np.where(geom >= 0, _face_key(normal.reshape(n, 3)), 0.0) if faces else None)
+
+
+def _caster(model, data, pose: CameraPose, cutoff_m: float, backend: str):
+    """The ray caster of ``backend``: ``embree`` (:mod:`stages.depth.triangle_caster`) where the
+    scene is planes, boxes and meshes, else ``mj_multiRay``."""
+    if backend not in RAYCASTERS:
+        raise InputError(f"raycaster: expected one of {', '.join(RAYCASTERS)}, got {backend!r}")
+    caster = triangle_caster(model, data, pose) if backend == "embree" else None
+    return caster if caster is not None else _MujocoCaster(model, data, pose, cutoff_m)
+
+
+def _plane_geoms(model) -> list[int]:
+    return [g for g in range(model.ngeom) if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE]
+
+
+def _add_planes(model, data, planes: list[int], pose: CameraPose, rays_cam: np.ndarray, max_depth_m: float,
+                geom: np.ndarray, dist: np.ndarray, face: np.ndarray | None = None) -> None:
+    """Where a plane of ``planes`` (closed form) is nearer than ``dist``, make it the hit, in place."""
+    for g in planes:
+        depth = _plane_hits(model, data, g, pose, rays_cam, max_depth_m)
+        nearer = depth < dist
+        geom[nearer], dist[nearer] = g, depth[nearer]
+        if face is not None:
+            face[nearer] = _face_key(data.geom_xmat[g].reshape(3, 3)[:, 2][None, :])[0]
 
 
 def _face_key(normals: np.ndarray) -> np.ndarray:
-    """(n, 3) unit normals folded to (n,) numbers (elementwise: no BLAS, see _cast)."""
+    """(n, 3) unit normals folded to (n,) numbers (elementwise: no BLAS, see _MujocoCaster.cast)."""
     k = _NORMAL_KEY
     return k[0] * normals[:, 0] + k[1] * normals[:, 1] + k[2] * normals[:, 2]
 
@@ -167,30 +204,36 @@ def _cull_mask(model, data, geoms: list[int], pose: CameraPose, intr: Intrinsics
     return mask
 
 
-def _coarse_samples(model, data, pose: CameraPose, intr: Intrinsics, s: int, max_depth_m: float, cutoff: float):
-    """Geom id, depth and face key of every s-th pixel of every s-th row, and the rays MuJoCo cast.
+def _coarse_samples(model, data, pose: CameraPose, intr: Intrinsics, s: int, max_depth_m: float, caster):
+    """Geom id, depth and face key of every s-th pixel of every s-th row, and the rays cast.
 
-    Planes (the ground) in closed form everywhere; MuJoCo for the samples inside the
-    projected bounding boxes of the other geoms, where its answer (planes included)
-    replaces the closed form.
+    Planes (the ground) in closed form everywhere; the caster for the samples inside the
+    projected bounding boxes of the other geoms, where MuJoCo's answer (planes included)
+    replaces the closed form, and a triangle caster's where it is nearer.
     """
     rays = pixel_rays(intr)[::s, ::s].reshape(-1, 3)
     n = rays.shape[0]
     geom = np.full(n, -1, dtype=np.int32)
     dist = np.full(n, np.inf)
     face = np.zeros(n)
-    planes = [g for g in range(model.ngeom) if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE]
-    for g in planes:
-        depth = _plane_hits(model, data, g, pose, rays, max_depth_m)
-        nearer = depth < dist
-        geom[nearer], dist[nearer] = g, depth[nearer]
-        face[nearer] = _face_key(data.geom_xmat[g].reshape(3, 3)[:, 2][None, :])[0]
+    planes = _plane_geoms(model)
+    _add_planes(model, data, planes, pose, rays, max_depth_m, geom, dist, face)
     others = [g for g in range(model.ngeom) if g not in planes]
     index = np.flatnonzero(_cull_mask(model, data, others, pose, intr)[::s, ::s])
-    cg, cd, cn = _cast(model, data, pose, rays[index], max_depth_m, cutoff, normals=True)
-    geom[index], dist[index] = cg, cd
-    face[index] = np.where(cg >= 0, _face_key(cn), 0.0)
+    cg, cd, cf = caster.cast(rays[index], max_depth_m)
+    if not caster.includes_planes:
+        keep = cd < dist[index]
+        index, cg, cd, cf = index[keep], cg[keep], cd[keep], cf[keep]
+    geom[index], dist[index], face[index] = cg, cd, cf
     return geom, dist, face, int(index.size)
+
+
+def _cast_exact(caster, model, data, pose: CameraPose, rays_cam: np.ndarray, max_depth_m: float):
+    """Geom ids and depths of ``rays_cam`` through the caster, planes included."""
+    geom, dist, _ = caster.cast(rays_cam, max_depth_m, faces=False)
+    if not caster.includes_planes:
+        _add_planes(model, data, _plane_geoms(model), pose, rays_cam, max_depth_m, geom, dist)
+    return geom, dist
 
 
 def raycast(
@@ -201,6 +244,7 @@ def raycast(
     max_depth_m: float = 20.0,
     step_px: int = 3,
     labels: np.ndarray | None = None,
+    backend: str = "embree",
 ) -> RayCast:
     """Ideal depth and instance mask of the scene seen from ``pose``.
 
@@ -211,6 +255,8 @@ def raycast(
         max_depth_m: Hits deeper than this (z, metres) count as nothing hit.
         step_px: Coarse ray spacing s (module docstring); 1 casts every pixel.
         labels: :func:`geom_labels` of ``model``, if already computed.
+        backend: ``embree`` (triangles through Open3D's Embree where the scene is planes,
+            boxes and meshes, else MuJoCo) or ``mujoco`` (``mj_multiRay`` always).
 
     Returns:
         Depth (metres, NaN = nothing), mask and the number of rays MuJoCo cast.
@@ -221,15 +267,16 @@ def raycast(
     # Nothing deeper than max_depth_m along the widest ray (an image corner's) is kept.
     cutoff = max_depth_m * float(np.linalg.norm(rays[[0, 0, -1, -1], [0, -1, 0, -1]], axis=1).max())
     s = int(step_px)
+    caster = _caster(model, data, pose, cutoff, backend)
     if s <= 1:
-        geom, dist, _ = _cast(model, data, pose, rays.reshape(-1, 3), max_depth_m, cutoff, normals=False)
+        geom, dist = _cast_exact(caster, model, data, pose, rays.reshape(-1, 3), max_depth_m)
         depth = dist.reshape(height, width).astype(np.float32)
         depth[np.isinf(depth)] = np.nan
         return RayCast(depth, labels[geom].reshape(height, width), geom.size)
 
     # Coarse samples at rows 0, s, 2s, ... and the same columns, padded with one row and
     # one column of "no sample" so that the last cells always count as non-planar.
-    cg, cd, cf, coarse_cast = _coarse_samples(model, data, pose, intrinsics, s, max_depth_m, cutoff)
+    cg, cd, cf, coarse_cast = _coarse_samples(model, data, pose, intrinsics, s, max_depth_m, caster)
     hc, wc = rays[::s, ::s].shape[:2]
     geom = np.full((hc + 1, wc + 1), _NO_SAMPLE, dtype=np.int32)
     geom[:hc, :wc] = cg.reshape(hc, wc)
@@ -275,7 +322,7 @@ def raycast(
             if a or b:
                 exact[a::s, b::s] = ~planar[cells]
     index = np.flatnonzero(exact)
-    fg, fd, _ = _cast(model, data, pose, rays.reshape(-1, 3)[index], max_depth_m, cutoff, normals=False)
+    fg, fd = _cast_exact(caster, model, data, pose, rays.reshape(-1, 3)[index], max_depth_m)
     depth.reshape(-1)[index] = fd
     mask.reshape(-1)[index] = labels[fg]
     depth[np.isinf(depth)] = np.nan
