@@ -174,7 +174,8 @@ def fit(model: nn.Module, train: tuple[torch.Tensor, torch.Tensor], val: tuple[t
             total = 0.0
             for i in range(0, len(order), config.batch_size):
                 index = order[i : i + config.batch_size]
-                xb, yb = x_train[index].clone(), y_train[index]
+                # index_select gathers a fresh tensor (safe to flip in place), faster than x[index]
+                xb, yb = x_train.index_select(0, index), y_train[index]
                 if config.flip_augment:
                     flip = torch.rand(len(index), generator=generator) < 0.5
                     if flip.any():
