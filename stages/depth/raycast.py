@@ -61,7 +61,7 @@ class RayCast(NamedTuple):
         depth_m: float32 (height, width) depth z in metres, camera frame; NaN where the
             ray hits nothing within ``max_depth_m``.
         mask: uint8 (height, width) instance ids (module docstring).
-        rays_cast: How many rays went through ``mj_multiRay``.
+        rays_cast: How many rays went through the caster (MuJoCo's or Embree's).
     """
 
     depth_m: np.ndarray
@@ -221,11 +221,12 @@ def _coarse_samples(model, data, pose: CameraPose, intr: Intrinsics, s: int, max
     others = [g for g in range(model.ngeom) if g not in planes]
     index = np.flatnonzero(_cull_mask(model, data, others, pose, intr)[::s, ::s])
     cg, cd, cf = caster.cast(rays[index], max_depth_m)
+    cast = int(index.size)
     if not caster.includes_planes:
         keep = cd < dist[index]
         index, cg, cd, cf = index[keep], cg[keep], cd[keep], cf[keep]
     geom[index], dist[index], face[index] = cg, cd, cf
-    return geom, dist, face, int(index.size)
+    return geom, dist, face, cast
 
 
 def _cast_exact(caster, model, data, pose: CameraPose, rays_cam: np.ndarray, max_depth_m: float):
