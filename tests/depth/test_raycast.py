@@ -16,6 +16,18 @@ INTR = Intrinsics(width=160, height=120, fx=145.0, fy=145.0)
 DOWN = CameraPose(np.diag([1.0, -1.0, -1.0]), np.array([0.0, 0.0, 2.0]))  # x right, y down, looking -z
 
 
+# Four more boxes, tilted, one of them a 2 cm thin rod, and an oblique view of them all.
+OBLIQUE_BOXES = "".join(
+    f'<body name="o{i}" pos="{x} {y} {z}" euler="{a} {b} {c}"><freejoint/>'
+    f'<geom name="o{i}/box" type="box" size="{sx} {sy} {sz}"/></body>'
+    for i, (x, y, z, a, b, c, sx, sy, sz) in enumerate([
+        (0.5, 0.3, 0.1, 10, 20, 30, 0.05, 0.1, 0.1), (-0.3, -0.2, 0.15, 0, 45, 10, 0.15, 0.05, 0.15),
+        (0.2, -0.5, 0.05, 30, 0, 60, 0.12, 0.12, 0.05), (0.0, 0.4, 0.3, 5, 5, 5, 0.01, 0.3, 0.02),
+    ], start=1)
+)
+OBLIQUE_POSE = look_from(np.array([0.1, 0.0, 0.15]), 1.3, 55.0, 30.0)
+
+
 def scene(extra: str = "") -> tuple[mujoco.MjModel, mujoco.MjData]:
     """Ground, a container floor slab and one box ``o0`` (0.4 m cube centred at z = 0.2)."""
     xml = (
@@ -74,16 +86,8 @@ def test_max_depth_cuts_far_surfaces():
 
 
 def test_coarse_casting_matches_every_ray_on_a_cluttered_oblique_view():
-    boxes = "".join(
-        f'<body name="o{i}" pos="{x} {y} {z}" euler="{a} {b} {c}"><freejoint/>'
-        f'<geom name="o{i}/box" type="box" size="{sx} {sy} {sz}"/></body>'
-        for i, (x, y, z, a, b, c, sx, sy, sz) in enumerate([
-            (0.5, 0.3, 0.1, 10, 20, 30, 0.05, 0.1, 0.1), (-0.3, -0.2, 0.15, 0, 45, 10, 0.15, 0.05, 0.15),
-            (0.2, -0.5, 0.05, 30, 0, 60, 0.12, 0.12, 0.05), (0.0, 0.4, 0.3, 5, 5, 5, 0.01, 0.3, 0.02),
-        ], start=1)
-    )
-    model, data = scene(boxes)
-    pose = look_from(np.array([0.1, 0.0, 0.15]), 1.3, 55.0, 30.0)
+    model, data = scene(OBLIQUE_BOXES)
+    pose = OBLIQUE_POSE
     intr = Intrinsics()
     exact = raycast(model, data, pose, intr, step_px=1)
     for step in (2, 3):

@@ -11,21 +11,11 @@ from pipeline.runner import episode_rng
 from stages.depth.camera import Intrinsics
 from stages.depth.raycast import geom_labels, raycast
 from stages.depth.triangle_caster import TriangleCaster, triangulable
-from stages.depth.viewpoint import ViewpointParams, look_from, sample_viewpoint
+from stages.depth.viewpoint import ViewpointParams, sample_viewpoint
 from stages.tasks import clutter_placement as cp
 from stages.tasks.physics import PhysicsParams
 from tests.conftest import REPO
-from tests.depth.test_raycast import DOWN, INTR, scene
-
-BOXES = "".join(
-    f'<body name="o{i}" pos="{x} {y} {z}" euler="{a} {b} {c}"><freejoint/>'
-    f'<geom name="o{i}/box" type="box" size="{sx} {sy} {sz}"/></body>'
-    for i, (x, y, z, a, b, c, sx, sy, sz) in enumerate([
-        (0.5, 0.3, 0.1, 10, 20, 30, 0.05, 0.1, 0.1), (-0.3, -0.2, 0.15, 0, 45, 10, 0.15, 0.05, 0.15),
-        (0.2, -0.5, 0.05, 30, 0, 60, 0.12, 0.12, 0.05), (0.0, 0.4, 0.3, 5, 5, 5, 0.01, 0.3, 0.02),
-    ], start=1)
-)
-
+from tests.depth.test_raycast import DOWN, INTR, OBLIQUE_BOXES, OBLIQUE_POSE, scene
 
 def _agreement(a, b) -> float:
     """Share of pixels with the same mask and the same depth to 10 um (both empty counts)."""
@@ -35,8 +25,8 @@ def _agreement(a, b) -> float:
 
 @pytest.mark.parametrize("step", [1, 3])
 def test_boxes_cast_as_triangles_match_mj_multiray(step):
-    model, data = scene(BOXES)
-    pose = look_from(np.array([0.1, 0.0, 0.15]), 1.3, 55.0, 30.0)
+    model, data = scene(OBLIQUE_BOXES)
+    pose = OBLIQUE_POSE
     embree = raycast(model, data, pose, Intrinsics(), step_px=step, backend="embree")
     mj = raycast(model, data, pose, Intrinsics(), step_px=step, backend="mujoco")
     assert _agreement(embree, mj) > 0.99995  # a pixel or two exactly on an edge may go either way
