@@ -254,7 +254,8 @@ train:                       # outcome models (stages/models: outcome list shows
     # full ResNet-18, trains 3.5x slower than resnet_slim and 15x slower than cnn_small on a CPU)
     clutter_placement_resnet: {task: clutter_placement, model: resnet_slim, channels: [gx, gy, magnitude, change, container_distance], epochs: 6}
     stacking_resnet: {task: stacking, model: resnet_slim, channels: [gx, gy, magnitude, change], epochs: 6}
-    stacking_raw_depth: {task: stacking, model: cnn_small, channels: [gx, gy, depth, change]}   # SPEC A6's variant
+    stacking_raw_depth: {task: stacking, model: cnn_small, channels: [gx, gy, depth, change], epochs: 12}   # SPEC A6's variant
+                             # (12 epochs: 96.2 / 97.0 %, 20: 96.2 / 96.2 %, on one dataset; resnet_slim at 4 epochs lost 1.9 points)
   ensembles:                 # trained classifiers of a task averaged into one: models/<task>/ensembles/<name>/
     stacking_ensemble: {task: stacking, members: [stacking, stacking_raw_depth, stacking_resnet]}
   epochs: 12
