@@ -10,6 +10,7 @@ object.
 
     python benchmarks/render_speed.py                    # 400 episodes, 2 workers
     python benchmarks/render_speed.py --episodes 1000 --workers 2
+    python benchmarks/render_speed.py --raycaster mujoco   # mj_multiRay instead of Embree
 """
 
 from __future__ import annotations
@@ -37,6 +38,8 @@ def _cpu_s() -> float:
 
 def _warm() -> None:
     """Import the stage modules on a worker, so the timed runs do not pay for it."""
+    import open3d  # noqa: F401  (the Embree caster's; 2 to 3 s to import)
+
     import stages.preprocess  # noqa: F401
     import stages.render  # noqa: F401
 
@@ -84,6 +87,8 @@ def main() -> None:
     parser.add_argument("--shard-episodes", type=int, default=None,
                         help="render shard size (default: render.shard_episodes of params.yaml); preprocess "
                              "works one frames file at a time, so small shards cost it per-shard overhead")
+    parser.add_argument("--raycaster", choices=("embree", "mujoco"), default=None,
+                        help="render.raycaster (default: params.yaml's)")
     args = parser.parse_args()
     os.environ.setdefault("OMP_NUM_THREADS", "1")  # this process's own breakdown: single-threaded
 
@@ -100,6 +105,8 @@ def main() -> None:
         params["tasks"]["cuboid_placement"]["episodes"] = args.episodes
         if args.shard_episodes:
             params["render"]["shard_episodes"] = args.shard_episodes
+        if args.raycaster:
+            params["render"]["raycaster"] = args.raycaster
         (root / "params.yaml").write_text(yaml.safe_dump(params))
         base = ["--task", "cuboid_placement", "--root", str(root)]
         for stage in ("simulate", "features"):
@@ -130,6 +137,7 @@ def main() -> None:
         "frames": frames,
         "workers": args.workers,
         "shard_episodes": params["render"]["shard_episodes"],
+        "raycaster": params["render"].get("raycaster", "embree"),
         "width": params["render"].get("intrinsics", {}).get("width", 640),
         "height": params["render"].get("intrinsics", {}).get("height", 480),
         "cluster_start_s": round(cluster_s, 2),  # with the workers' imports
