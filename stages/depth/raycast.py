@@ -1,8 +1,9 @@
 """Pixel-wise ray casting of a MuJoCo scene: ideal depth and an instance mask.
 
 Every pixel's ray ``((u - cx) / fx, (v - cy) / fy, 1)`` (camera frame, unit z, see
-:mod:`stages.depth.camera`) is intersected with the scene. The hit distance is in units of the ray vector, and the
-vector has unit z in the camera frame, so that distance *is* the depth z.
+:mod:`stages.depth.camera`) is intersected with the scene. The hit distance is in units
+of the ray vector, and the vector has unit z in the camera frame, so that distance *is*
+the depth z.
 
 Two casters answer the rays. ``backend="embree"`` (the default) hands scenes of planes,
 boxes and meshes to :mod:`stages.depth.triangle_caster` (Embree, through Open3D), with
@@ -260,7 +261,7 @@ def raycast(
             boxes and meshes, else MuJoCo) or ``mujoco`` (``mj_multiRay`` always).
 
     Returns:
-        Depth (metres, NaN = nothing), mask and the number of rays MuJoCo cast.
+        Depth (metres, NaN = nothing), mask and the number of rays the caster cast.
     """
     labels = geom_labels(model) if labels is None else labels
     height, width = intrinsics.shape

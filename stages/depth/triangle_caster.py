@@ -2,8 +2,9 @@
 
 Open3D's ``RaycastingScene`` wraps Intel Embree, a bounding-volume hierarchy over the
 triangles with SIMD ray packets. On the YCB clutter scenes (28 mesh geoms, 5,600
-triangles) it casts a ray in about a quarter of the time ``mujoco.mj_multiRay`` takes,
-which tests every geom's bounding sphere per ray before walking a mesh's own tree.
+triangles) it casts a frame's rays in less than half the time ``mujoco.mj_multiRay``
+takes (57 against 130 ms on one core of a 2.0 GHz Xeon), which tests every geom's
+bounding sphere per ray before walking a mesh's own tree.
 
 A box is exactly its 12 triangles and a MuJoCo mesh geom *is* its triangles (``mj_ray``
 intersects the faces of ``model.mesh_face``, not the convex hull the collisions use), so
@@ -69,7 +70,7 @@ class TriangleCaster:
     includes_planes = False  # planes are the caller's, in closed form
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, pose: CameraPose):
-        import open3d as o3d  # here: its import takes most of a second, and only rendering needs it
+        import open3d as o3d  # here: its import takes 2 to 3 s, and only rendering needs it
 
         vertices, triangles, geoms, faces = [], [], [], []
         count = 0
