@@ -9,14 +9,12 @@ STAMP := $(VENV)/.installed-stamp
 
 .PHONY: install repro test benchmarks clean-venv
 
-# pip byte-compiles what it installs (1.5 of its 4 CPU minutes on a slow two-core host):
-# with --no-compile, where PYTHONDONTWRITEBYTECODE is set, every stage's import of torch,
-# dask and MuJoCo took 14 s instead of 7. Chromium (the report's test) comes with make test.
-$(STAMP): pyproject.toml scripts/install-system-deps.sh
+# Python packages: uv, else pip (scripts/install-python-deps.sh says why). Chromium (the
+# report's test) comes with make test.
+$(STAMP): pyproject.toml scripts/install-system-deps.sh scripts/install-python-deps.sh
 	bash scripts/install-system-deps.sh
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --disable-pip-version-check --upgrade pip
-	$(BIN)/python -m pip install -q --disable-pip-version-check -e ".[dev]"
+	bash scripts/install-python-deps.sh $(VENV)
 	touch $(STAMP)
 
 install: $(STAMP)
