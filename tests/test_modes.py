@@ -17,6 +17,7 @@ from pipeline.paths import TaskPaths
 from pipeline.provenance import Provenance
 from schemas.features import FEATURES_V1
 from schemas.modes import MODES_V1
+from stages.clustering import RadiusNeighbours
 from stages.labels import read_labels, set_label
 from stages.mode_keys import assign_keys, slug
 from tests.conftest import SWEEP, TASK, make_dataset, write_params
@@ -58,6 +59,25 @@ def test_another_seed_keeps_every_key(built, tmp_path, outcome):
     changes = _catalogue(fresh)["key_changes"]
     assert changes["how"] == "matched to the previous catalogue"
     assert set(changes["kept"]) == reference and not changes["new"] and not changes["vanished"]
+
+
+def test_dbscan_from_one_radius_query_labels_as_scikit_learn():
+    """The sweep's DBSCAN runs on the pairs of one query at its largest eps: every smaller
+    setting labels each point as scikit-learn's own DBSCAN does, border points included."""
+    from sklearn.cluster import DBSCAN
+
+    rng = np.random.default_rng(3)
+    centres = rng.normal(0.0, 3.0, (4, 5))
+    x = np.concatenate([rng.normal(c, s, (n, 5)) for c, s, n in zip(centres, (0.3, 0.6, 1.0, 0.2), (400, 300, 200, 100))]
+                       + [rng.uniform(-6, 6, (150, 5))])
+    settings = [(5, 0.35), (10, 0.61), (20, 0.9), (40, 1.27)]
+    pairs = RadiusNeighbours.within(x, max(eps for _, eps in settings))
+    assert pairs.n_points == len(x) and np.all(np.bincount(pairs.rows) >= 1)  # each point is its own neighbour
+    for min_samples, eps in settings:
+        expected = DBSCAN(eps=eps, min_samples=min_samples, algorithm="ball_tree").fit_predict(x)
+        labels = pairs.dbscan(eps, min_samples)
+        assert len(np.unique(expected[expected >= 0])) >= 1 and (expected < 0).any()  # a real test: modes and noise
+        np.testing.assert_array_equal(labels, expected)
 
 
 def test_keys_follow_previous_centroids_and_report_splits():
