@@ -29,7 +29,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial import cKDTree
 
 from pipeline.errors import ConfigError, InputError
 from stages.stiction.manifold import CONE_EDGES, ContactForce, StictionProblem, stiction_distance
@@ -178,6 +177,8 @@ def _off_surface(x: FloatArray, rays: FloatArray, offset: float) -> tuple[FloatA
     inner = [p - offset * np.arange(1, k + 1)[:, None] * u for p, u, k in zip(x, rays, counts) if k >= 1]
     outside = x + offset * rays
     inside = np.vstack(inner + [np.zeros((1, x.shape[1]))])
+    from scipy.spatial import cKDTree  # here: every stage process imports this module; scipy.spatial takes 0.5 s
+
     tree = cKDTree(x)
     return (np.vstack([outside, inside]),
             np.concatenate([np.ones(len(outside)),

@@ -10,7 +10,6 @@ from __future__ import annotations
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
-from scipy.spatial import ConvexHull, QhullError
 
 from schemas.stacking import DISPLACED_M, STACK_FEATURES_V1
 from stages.tasks.placement_features import quaternion_matrices
@@ -18,6 +17,10 @@ from stages.tasks.placement_features import quaternion_matrices
 
 def hull_area(points: np.ndarray) -> float:
     """Area (m^2) of the convex hull of XY points (K, 2); 0 for fewer than three or collinear points."""
+    # SciPy here, not at the top: every stage process and dask worker imports the tasks,
+    # and scipy.spatial takes about half a second to import
+    from scipy.spatial import ConvexHull, QhullError
+
     if len(points) < 3:
         return 0.0
     try:
