@@ -262,7 +262,7 @@ train:                       # outcome models (stages/models: outcome list shows
   task_epochs:               # task -> epochs instead: the YCB tasks' models still improve after 12
     clutter_placement: 30    # (clutter with container_distance: 95.8 % after 20, 96.6 % after 30)
     stacking: 20
-    cuboid_placement: 9      # unet_small: presence/absence 96.0 % (12 epochs: 96.4 %) in 0.6x the time, with NHWC
+    cuboid_placement: 6      # unet_small, NHWC: presence/absence 96.0 % in 2/3 of the time of 9 epochs (96.3 %)
     cuboid_placement_single: 6   # 99.4 % after 6 as after 12 on 10,000 episodes, in half the time; 99.2 % on 5,000
   batch_size: 64
   learning_rate: 0.002
