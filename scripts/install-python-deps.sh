@@ -3,8 +3,8 @@
 # into the virtual environment VENV (default .venv), which must exist.
 #
 # uv first: it downloads, unpacks and byte-compiles in parallel. A fresh venv took
-# 3 min 36 s with it (uv's own install included, an empty uv cache) against 5 min 32 s
-# with pip, on a two-core host. Byte-compiling stays on: with PYTHONDONTWRITEBYTECODE set,
+# 3 min 36 s with it (uv's own install included, an empty uv cache) against 4 min 7 s and
+# 5 min 32 s with pip, on a two-core host. Byte-compiling stays on: with PYTHONDONTWRITEBYTECODE set,
 # an uncompiled venv doubled every stage's import of torch, dask and MuJoCo (14 s, not 7).
 # pip is the fallback wherever uv cannot be installed or cannot resolve (a machine that
 # reaches only the package indexes of pip's own configuration, which uv does not read).
