@@ -18,7 +18,8 @@ Speed: the sweep asks one ball-tree radius query, at its largest eps, and runs e
 on the pairs within that setting's eps, with scikit-learn's own core loop. Nine separate
 DBSCAN fits spent almost all their time in their own radius queries: on the default
 cuboid dataset's 28,536 failures (8 features, 22.8 million pairs within the largest eps,
-about 370 MB) the sweep's clustering took 35 s instead of 135 s on two cores.
+about 370 MB) the modes stage took 40.0 s instead of 125.3 s on two cores
+(``benchmarks/modes_speed.py``).
 """
 
 from __future__ import annotations

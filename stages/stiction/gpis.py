@@ -172,13 +172,13 @@ def _off_surface(x: FloatArray, rays: FloatArray, offset: float) -> tuple[FloatA
     ``-min(1, e / offset)`` with ``e`` the distance to the nearest surface sample, since a
     radial depth overstates the distance where a ray meets the surface obliquely.
     """
+    from scipy.spatial import cKDTree  # here: every stage process imports this module; scipy.spatial takes 0.5 s
+
     rho = np.linalg.norm(x, axis=1)
     counts = np.floor(rho / offset - 0.5).astype(int)
     inner = [p - offset * np.arange(1, k + 1)[:, None] * u for p, u, k in zip(x, rays, counts) if k >= 1]
     outside = x + offset * rays
     inside = np.vstack(inner + [np.zeros((1, x.shape[1]))])
-    from scipy.spatial import cKDTree  # here: every stage process imports this module; scipy.spatial takes 0.5 s
-
     tree = cKDTree(x)
     return (np.vstack([outside, inside]),
             np.concatenate([np.ones(len(outside)),
