@@ -15,6 +15,7 @@ import yaml
 
 from pipeline.paths import TaskPaths
 from tests.conftest import REPO, write_params
+from tests.test_repro_speed import load_benchmark
 
 COPIED = ("pipeline", "stages", "schemas", "labels", "assets", "dvc.yaml", ".dvcignore", ".dvc/config")
 
@@ -63,6 +64,14 @@ def test_dvc_repro_builds_the_pipeline_from_params(tmp_path):
         assert (TaskPaths(tmp_path, task).variant_dir(variant) / "metrics.json").exists(), variant
     for name, ensemble in params["train"]["ensembles"].items():  # and every ensemble of them
         assert (TaskPaths(tmp_path, ensemble["task"]).ensemble_dir(name) / "metrics.json").exists(), name
+    # The repro benchmark reads DVC's own output: one row per stage run, every dvc.yaml stage.
+    bench = load_benchmark()
+    rows, _ = bench.stage_times([f"0 {line}" for line in result.stdout.splitlines()])
+    assert len(rows) == result.stdout.count("Running stage '")
+    assert {row["stage"] for row in rows} == set(yaml.safe_load((tmp_path / "dvc.yaml").read_text())["stages"])
+    scores = bench.model_scores(tmp_path)
+    assert len(scores) == len(list((tmp_path / "models").glob("**/metrics.json"))) >= 4
+    assert all(0.0 <= entry["validation"] <= 1.0 for entry in scores.values())
     again = _dvc(tmp_path, "repro")
     assert again.returncode == 0 and "didn't change" in again.stdout
     # A parameter change re-runs exactly the stages that depend on it.
