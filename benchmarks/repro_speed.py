@@ -119,6 +119,7 @@ def model_scores(root: Path) -> dict[str, dict]:
         if metrics["kind"] == "segmenter":
             entry["validation_mean_iou"] = round(metrics["validation"]["mean_iou"], 4)
         entry["train_images_per_s"] = metrics.get("train_images_per_s")
+        entry["inference_ms_1_core"] = metrics.get("inference_ms_per_image_1_core")
         scores[str(path.parent.relative_to(root / "models"))] = entry
     return scores
 

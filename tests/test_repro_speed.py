@@ -61,7 +61,8 @@ def test_the_benchmark_reads_a_kept_log_and_the_models_metrics(tmp_path, capsys,
     model.mkdir(parents=True)
     (model / "metrics.json").write_text(json.dumps({
         "kind": "classifier", "model": "resnet_slim", "validation": {"top1_accuracy": 0.96198},
-        "robust": {"top1_accuracy": 0.97338}, "train_images_per_s": 290.0}))
+        "robust": {"top1_accuracy": 0.97338}, "train_images_per_s": 290.0,
+        "inference_ms_per_image_1_core": 5.1}))
     (tmp_path / "params.yaml").write_text((REPO / "params.yaml").read_text())
     monkeypatch.setattr(sys, "argv", ["repro_speed.py", "--log", str(log), "--root", str(tmp_path)])
     with pytest.raises(SystemExit) as stop:
@@ -71,7 +72,7 @@ def test_the_benchmark_reads_a_kept_log_and_the_models_metrics(tmp_path, capsys,
     assert figures["complete"] and figures["total_s"] == 450 and figures["before_first_stage_s"] == 92
     assert figures["models"] == {"stacking/variants/stacking_resnet": {
         "model": "resnet_slim", "score": "top1_accuracy", "validation": 0.962, "second_test_set": 0.9734,
-        "train_images_per_s": 290.0}}
+        "train_images_per_s": 290.0, "inference_ms_1_core": 5.1}}
 
 
 def test_a_failed_run_is_reported_with_its_status(tmp_path, capsys, monkeypatch):
