@@ -95,16 +95,22 @@ def item_tasks(params_file: Path) -> dict[str, str]:
     return {name: spec["task"] for group in groups for name, spec in group.items()}
 
 
-def summarise(rows: list[dict], item_task: dict[str, str]) -> tuple[dict, dict]:
-    """Seconds per kind of stage and per task; a variant's or ensemble's stages count for
-    its task (``item_task``), stages without a foreach item under "no task"."""
-    by_kind: dict[str, int] = defaultdict(int)
-    by_task: dict[str, int] = defaultdict(int)
+def summarise(rows: list[dict], item_task: dict[str, str]) -> tuple[dict, dict, dict]:
+    """Seconds per kind of stage, per task, and per kind and task ({kind: {task: s}}).
+
+    A variant's or ensemble's stages count for its task (``item_task``); stages without a
+    foreach item (the bandit, the piles) for "no task".
+    """
+    table: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
     for row in rows:
-        by_kind[kind_of(row["stage"])] += row["seconds"]
         item = row["item"]
-        by_task[item_task.get(item, item) if item else "no task"] += row["seconds"]
-    return dict(by_kind), dict(by_task)
+        table[kind_of(row["stage"])][item_task.get(item, item) if item else "no task"] += row["seconds"]
+    by_kind = {kind: sum(tasks.values()) for kind, tasks in table.items()}
+    by_task: dict[str, int] = defaultdict(int)
+    for tasks in table.values():
+        for task, seconds in tasks.items():
+            by_task[task] += seconds
+    return by_kind, dict(by_task), {kind: dict(tasks) for kind, tasks in table.items()}
 
 
 def model_scores(root: Path) -> dict[str, dict]:
@@ -122,6 +128,20 @@ def model_scores(root: Path) -> dict[str, dict]:
         entry["inference_ms_1_core"] = metrics.get("inference_ms_per_image_1_core")
         scores[str(path.parent.relative_to(root / "models"))] = entry
     return scores
+
+
+def print_table(table: dict[str, dict[str, int]], by_kind: dict[str, int], by_task: dict[str, int]) -> None:
+    """Minutes per kind of stage (rows) and task (columns), with the sums."""
+    from rich.console import Console
+    from rich.table import Table
+
+    tasks = sorted(by_task, key=lambda t: (t == "no task", t))
+    view = Table("minutes", *tasks, "all", title="stage time by kind and task")
+    for kind in sorted(by_kind, key=lambda k: -by_kind[k]):
+        view.add_row(kind, *(f"{table[kind][t] / 60:.1f}" if t in table[kind] else "" for t in tasks),
+                     f"{by_kind[kind] / 60:.1f}")
+    view.add_row("all", *(f"{by_task[t] / 60:.1f}" for t in tasks), f"{sum(by_kind.values()) / 60:.1f}")
+    Console(width=160).print(view)
 
 
 def main() -> None:
@@ -157,7 +177,7 @@ def main() -> None:
         log_lines = log.read_text().splitlines()
 
     rows, total = stage_times(log_lines)
-    by_kind, by_task = summarise(rows, item_tasks((root or REPO) / "params.yaml"))
+    by_kind, by_task, by_kind_and_task = summarise(rows, item_tasks((root or REPO) / "params.yaml"))
     first_stage = min((i for i, line in enumerate(log_lines) if STAGE_LINE.match(line.partition(" ")[2])), default=None)
     install = int(log_lines[first_stage].split(" ", 1)[0]) if first_stage is not None else 0
     complete = any(line.partition(" ")[2].startswith(END_LINE) for line in log_lines)
@@ -169,12 +189,14 @@ def main() -> None:
         "stages_run": len(rows),
         "by_kind_s": by_kind,
         "by_task_s": by_task,
+        "by_kind_and_task_s": by_kind_and_task,
         "stages_s": {f"{r['stage']}@{r['item']}" if r["item"] else r["stage"]: r["seconds"] for r in rows},
         "models": model_scores(root) if root else {},
         "machine": machine(),
     }
     if clone and not args.keep:
         shutil.rmtree(clone.parent, ignore_errors=True)
+    print_table(by_kind_and_task, by_kind, by_task)
     state = "FAILED" if returncode else ("ok" if complete else "unfinished log")
     print(f"{state}: {total / 60:.1f} min, {len(rows)} stages "
           f"({install} s before the first); by kind: "

@@ -46,11 +46,13 @@ def test_stage_times_run_from_one_stage_line_to_the_next_and_end_at_the_results(
         ("simulate", "cuboid_placement", 136), ("simulate", "cuboid_placement_single", 52),
         ("bandit", None, 20), ("train_variant", "stacking_resnet", 100),
         ("evaluate_ensemble", "stacking_ensemble", 10), ("render_robust", "stacking", 40)]
-    by_kind, by_task = bench.summarise(rows, bench.item_tasks(REPO / "params.yaml"))
+    by_kind, by_task, table = bench.summarise(rows, bench.item_tasks(REPO / "params.yaml"))
     assert by_kind == {"simulate": 188, "bandit": 20, "train": 100, "evaluate": 10, "render": 40}
     # Variants and ensembles count for their task (params.yaml), the single-cuboid task for itself.
     assert by_task == {"cuboid_placement": 136, "cuboid_placement_single": 52, "no task": 20, "stacking": 150}
     assert sum(by_kind.values()) == sum(by_task.values()) == 450 - 92
+    assert table["simulate"] == {"cuboid_placement": 136, "cuboid_placement_single": 52}
+    assert table["train"] == {"stacking": 100} and table["bandit"] == {"no task": 20}
 
 
 def test_the_benchmark_reads_a_kept_log_and_the_models_metrics(tmp_path, capsys, monkeypatch):
