@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
-from harness import REPO, simulate_and_features
+from harness import REPO, simulate_and_features, sleep_setting, sleep_tolerance
 
 TASK = "clutter_placement"
 
@@ -48,15 +48,18 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=1000, help="episodes to simulate (default: 1000)")
     parser.add_argument("--workers", type=int, default=os.cpu_count(), help="worker processes (default: one per core)")
     parser.add_argument("--seed", type=int, default=0, help="simulate.seed")
+    parser.add_argument("--sleep-tolerance", type=float, metavar="M_S",
+                        help="tasks.*.sleep_tolerance_m_s: MuJoCo island sleeping (default: params.yaml's)")
     args = parser.parse_args()
 
     # The temporary root has no assets: read the repository's (absolute, whatever the cwd).
     with simulate_and_features(TASK, args.episodes, args.workers, seed=args.seed, simulate_set=("simulate.max_failure_share=1.0",),
-                               assets_dir=str(REPO / "assets" / "ycb")) as run:
+                               assets_dir=str(REPO / "assets" / "ycb"), **sleep_setting(args)) as run:
         dataset = run.root / "datasets" / TASK
         mix = outcome_mix(dataset / "features.parquet", dataset / "episodes" / "episodes.parquet")
         settle = pq.read_table(dataset / "episodes" / "episodes.parquet", columns=["settle_time_s"]).column(0).to_numpy()
-        figures = {**run.figures(), "seed": args.seed, "mean_simulated_s": round(float(np.mean(settle)), 3), **mix}
+        figures = {**run.figures(), "seed": args.seed, "sleep_tolerance_m_s": sleep_tolerance(TASK, args),
+                   "mean_simulated_s": round(float(np.mean(settle)), 3), **mix}
     print(f"{args.episodes} episodes in {run.wall_s:.1f} s on {args.workers} workers: {figures['episodes_per_s']} episodes/s; "
           f"success {mix['success_share']:.1%}, outside {mix['outside_xy_share']:.1%}, above rim {mix['above_rim_share']:.1%}")
     print(json.dumps(figures))

@@ -49,6 +49,18 @@ def write_params(root: Path, task: str, episodes: int, seed: int | None = None, 
     (root / "params.yaml").write_text(yaml.safe_dump(params))
 
 
+def sleep_setting(args) -> dict[str, float]:
+    """The task parameter of a ``--sleep-tolerance`` option, empty when it was not given."""
+    return {} if args.sleep_tolerance is None else {"sleep_tolerance_m_s": args.sleep_tolerance}
+
+
+def sleep_tolerance(task: str, args) -> float:
+    """The island-sleeping tolerance a run used (m/s): the option's, else params.yaml's (0: off)."""
+    if args.sleep_tolerance is not None:
+        return args.sleep_tolerance
+    return float(yaml.safe_load((REPO / "params.yaml").read_text())["tasks"][task].get("sleep_tolerance_m_s", 0.0))
+
+
 @dataclass
 class SimulateRun:
     """Timings (s) and memory (MB) of :func:`simulate_and_features`; ``root`` holds its tables

@@ -20,7 +20,7 @@ from collections import Counter
 from pathlib import Path
 
 import pyarrow.parquet as pq
-from harness import simulate_and_features
+from harness import simulate_and_features, sleep_setting, sleep_tolerance
 
 TASK = "stacking"
 
@@ -49,11 +49,13 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=1000, help="episodes to simulate (default: 1000)")
     parser.add_argument("--workers", type=int, default=2, help="worker processes (default: 2)")
     parser.add_argument("--seed", type=int, default=0, help="simulate.seed")
+    parser.add_argument("--sleep-tolerance", type=float, metavar="M_S",
+                        help="tasks.*.sleep_tolerance_m_s: MuJoCo island sleeping (default: params.yaml's)")
     args = parser.parse_args()
 
-    with simulate_and_features(TASK, args.episodes, args.workers, seed=args.seed) as run:
+    with simulate_and_features(TASK, args.episodes, args.workers, seed=args.seed, **sleep_setting(args)) as run:
         mix = _outcome_mix(run.root)
-        figures = {**run.figures(), "seed": args.seed, **mix}
+        figures = {**run.figures(), "seed": args.seed, "sleep_tolerance_m_s": sleep_tolerance(TASK, args), **mix}
     print(f"{args.episodes} episodes in {run.wall_s:.1f} s on {args.workers} workers: {figures['episodes_per_s']} episodes/s; "
           f"success {mix['success_share']:.1%}, fell off {mix['fell_off_share']:.1%}, knocked over {mix['knocked_over_share']:.1%}")
     print(json.dumps(figures))

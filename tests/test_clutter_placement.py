@@ -90,14 +90,17 @@ def test_bottle_dropped_far_off_lands_outside_and_fails():
     assert features["rel_xy_max"] > 1.5 and features["ground_contact"] == 1 and features["support"] == "ground"
 
 
-def test_pool_bin_matches_the_rebuilt_scene():
+@pytest.mark.parametrize("sleep_m_s", [0.0, 0.005])  # sleeping skips static bodies: reset must still move the bin
+def test_pool_bin_matches_the_rebuilt_scene(sleep_m_s):
     """The pool model's runtime-scaled bin is the bin that final_scene compiles from the rows."""
-    p = _params()
+    p = _params(sleep_tolerance_m_s=sleep_m_s)
     result = cp.simulate_clutter_episode(p, PHYSICS, 3, episode_rng(0, TASK, 3))
     pool = clutter_models.pool_scene(p, PHYSICS)
     container = Container(*(result.episode[k] for k in (
         "container_x_m", "container_y_m", "container_yaw_rad", "container_inner_x_m", "container_inner_y_m",
         "container_height_m", "wall_thickness_m")))
+    pool.reset(_scene().container, [])  # another episode's bin first
+    mujoco.mj_step(pool.model, pool.data)
     pool.reset(container, [])
     mujoco.mj_kinematics(pool.model, pool.data)
     model, data = cp.final_scene(result.episode, result.objects, PHYSICS)
@@ -128,6 +131,14 @@ def test_runtime_bin_scale_moves_its_collisions():
     compiled_x = 1.3 * YCB_BIN.inner_x_m / 2 + YCB_BIN.wall_m / 2
     assert touches_wall_at(small.inner_x_m / 2 + small.wall_m / 2)
     assert not touches_wall_at(compiled_x)
+
+
+def test_objects_only_switches_the_bin_and_ground_off_for_its_block():
+    pool = clutter_models.pool_scene(_params(), PHYSICS)
+    static = [pool.ground, *pool.part_geoms]
+    with pool.objects_only():
+        assert not pool.model.geom_contype[static].any() and not pool.model.geom_conaffinity[static].any()
+    assert pool.model.geom_contype[static].all() and pool.model.geom_conaffinity[static].all()
 
 
 @pytest.mark.parametrize("box_primitives", [True, False])
@@ -184,8 +195,9 @@ def _same(a, b) -> bool:
     return json.dumps(a, sort_keys=True, default=float) == json.dumps(b, sort_keys=True, default=float)
 
 
-def test_an_episode_does_not_depend_on_what_ran_before():
-    p = _params()
+@pytest.mark.parametrize("sleep_m_s", [0.0, 0.005])  # sleeping: the bin must move with every episode
+def test_an_episode_does_not_depend_on_what_ran_before(sleep_m_s):
+    p = _params(sleep_tolerance_m_s=sleep_m_s)
     run = lambda e: cp.simulate_clutter_episode(p, PHYSICS, e, episode_rng(0, TASK, e))  # noqa: E731
     clutter_models.pool_scene.cache_clear()
     alone = run(11)

@@ -98,8 +98,8 @@ def test_unstable_stack_is_an_episode_status_not_an_error(monkeypatch):
     assert stacking_features(*tables, 0.0).num_rows == 0
 
 
-def _episode(k: int) -> tuple:
-    r = TASKS.get("stacking").simulate_episode(PARAMS, PHYSICS, k, episode_rng(7, "stacking", k))
+def _episode(k: int, params=PARAMS) -> tuple:
+    r = TASKS.get("stacking").simulate_episode(params, PHYSICS, k, episode_rng(7, "stacking", k))
     return r.episode, r.objects, r.trajectory_times_s, r.trajectory_poses
 
 
@@ -108,13 +108,15 @@ def _same(a, b) -> bool:
         np.array_equal(x, y, equal_nan=True) for x, y in zip(a[2:], b[2:]))
 
 
-def test_episode_bytes_do_not_depend_on_what_ran_before():
+@pytest.mark.parametrize("sleep_m_s", [0.0, 0.005])
+def test_episode_bytes_do_not_depend_on_what_ran_before(sleep_m_s):
+    params = PARAMS.model_copy(update={"sleep_tolerance_m_s": sleep_m_s})
     stacking_models.compiled_scene.cache_clear()
-    alone = [_episode(k) for k in (3, 11)]
+    alone = [_episode(k, params) for k in (3, 11)]
     for k in range(12):  # warm the model cache, including the tuples of episodes 3 and 11
-        _episode(k)
-    assert _same(_episode(3), alone[0]) and _same(_episode(11), alone[1])
-    assert not _same(_episode(4), alone[0])  # another episode is another sample
+        _episode(k, params)
+    assert _same(_episode(3, params), alone[0]) and _same(_episode(11, params), alone[1])
+    assert not _same(_episode(4, params), alone[0])  # another episode is another sample
 
 
 def _rows(episode: int, boxes: list[tuple], stack_height: float) -> tuple[dict, list[dict]]:

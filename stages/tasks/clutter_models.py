@@ -12,6 +12,7 @@ kilograms, seconds; poses in the world frame (z up, the ground at z = 0).
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 from dataclasses import dataclass
@@ -24,7 +25,7 @@ from pipeline.errors import InputError
 from stages.tasks import ycb
 from stages.tasks.container import CONTAINER_PARTS, CONTAINER_RGBA, Container
 from stages.tasks.cuboid_placement import GROUND_RGBA
-from stages.tasks.physics import PhysicsParams, free_joint_addresses, pose_at_rest
+from stages.tasks.physics import PhysicsParams, free_joint_addresses, pose_at_rest, set_sleep, static_kinematics
 
 if TYPE_CHECKING:
     from stages.tasks.clutter_scene import ClutterPlacementParams
@@ -147,7 +148,7 @@ class PoolScene:
     """
 
     def __init__(self, largest: Container, physics: PhysicsParams, shapes: tuple[ObjectShape, ...], assets_dir: str,
-                 model_name: str = "clutter_placement_pool") -> None:
+                 model_name: str = "clutter_placement_pool", sleep_tolerance_m_s: float = 0.0) -> None:
         self.shapes = shapes
         self.assets_dir = assets_dir
         spec = _base_spec(physics, model_name)
@@ -159,6 +160,7 @@ class PoolScene:
             body = _add_object(spec, shape, f"pool/{k}", physics, CLUTTER_RGBA, pos=self.park_position(k))
             body.gravcomp = 1.0  # MuJoCo compensates gravity only if some body has it at compile time
         self.model = spec.compile()
+        set_sleep(self.model, sleep_tolerance_m_s)  # parked bodies sleep too: they cost nothing
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.part_bodies = [m.body(f"container/{name}").id for name in CONTAINER_PARTS]
@@ -190,6 +192,21 @@ class PoolScene:
         self.set_container(container)
         for k in range(len(self.bodies)):
             self.activate(k, k in active)
+        static_kinematics(self.model, self.data)  # the bin's parts where this episode put them
+
+    @contextlib.contextmanager
+    def objects_only(self):
+        """Collisions between the pool bodies only, while the block runs: the bin and ground collide with nothing.
+
+        MuJoCo then tests fewer geom pairs; the contacts between bodies are the same.
+        """
+        m, static = self.model, [self.ground, *self.part_geoms]
+        saved = m.geom_contype[static].copy(), m.geom_conaffinity[static].copy()
+        m.geom_contype[static], m.geom_conaffinity[static] = 0, 0
+        try:
+            yield
+        finally:
+            m.geom_contype[static], m.geom_conaffinity[static] = saved
 
     def activate(self, k: int, on: bool) -> None:
         m = self.model
@@ -221,7 +238,7 @@ class PoolScene:
 def pool_scene(p: ClutterPlacementParams, physics: PhysicsParams) -> PoolScene:
     big, c = p.container_scale[1], p.nominal_container
     largest = Container(0.0, 0.0, 0.0, c.inner_x_m * big, c.inner_y_m * big, c.height_m * big, c.wall_m)
-    return PoolScene(largest, physics, scene_shapes(p), p.assets_dir)
+    return PoolScene(largest, physics, scene_shapes(p), p.assets_dir, sleep_tolerance_m_s=p.sleep_tolerance_m_s)
 
 
 # --- rebuilding a final scene --------------------------------------------------------

@@ -103,17 +103,18 @@ def _rectify_overlaps(pool: PoolScene, order: list[int]) -> np.ndarray:
     falls a short way and piles up rather than raining down from bounding-sphere heights.
     """
     lifted = np.zeros(len(order))
-    for j, k in enumerate(order):
-        below = np.array([pool.bodies[i] for i in order[:j]], dtype=int)
-        a = pool.qpos_adr[k] + 2
-        for _ in range(MAX_RECTIFY_LIFTS):
-            depth = _overlap_depth(pool, k, below) if len(below) else 0.0
-            if depth == 0.0:
-                break
-            pool.data.qpos[a] += depth + RECTIFY_GAP_M
-            lifted[j] += depth + RECTIFY_GAP_M
-        else:
-            raise RuntimeError("overlaps at release could not be rectified")
+    with pool.objects_only():  # only overlaps between the bodies are rectified
+        for j, k in enumerate(order):
+            below = np.array([pool.bodies[i] for i in order[:j]], dtype=int)
+            a = pool.qpos_adr[k] + 2
+            for _ in range(MAX_RECTIFY_LIFTS):
+                depth = _overlap_depth(pool, k, below) if len(below) else 0.0
+                if depth == 0.0:
+                    break
+                pool.data.qpos[a] += depth + RECTIFY_GAP_M
+                lifted[j] += depth + RECTIFY_GAP_M
+            else:
+                raise RuntimeError("overlaps at release could not be rectified")
     return lifted
 
 

@@ -14,6 +14,7 @@ from pipeline.params import FloatRange, IntRange, Section
 from stages.tasks import ycb
 from stages.tasks.container import Container, NominalContainer
 from stages.tasks.cuboid_placement import sample_container
+from stages.tasks.physics import SLEEP_TOLERANCE_DOC
 
 # The default clutter: the boxes, cans, bowl and mug of the set, less the two flat boxes
 # (008_pudding_box, 009_gelatin_box: 3-4 cm thick), which build little height in the bin
@@ -55,6 +56,9 @@ class ClutterPlacementParams(Section):
     # Box-box and box-hull contacts cost less than hull-hull ones and rest sooner on flat
     # faces: about 15 % more episodes/s. The oriented boxes lie within 1-8 mm of the scans.
     box_primitives: bool = Field(True, description="clutter of kind 'box' collides as its oriented bounding box")
+    # Off by default: on, settled clutter costs nothing while the bottle falls, but the
+    # dataset is another one (stages.tasks.physics, "island sleeping"; README, speed).
+    sleep_tolerance_m_s: float = Field(0.0, ge=0.0, le=0.1, description=SLEEP_TOLERANCE_DOC)
 
     @field_validator("clutter_assets")
     @classmethod

@@ -8,6 +8,7 @@ are recorded at ``trajectory_hz`` for the MCAP view.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -85,6 +86,9 @@ def settle(
     qvel_of = _block_reader(data, "qvel", qvel_adr, 6)
     dt = model.opt.timestep
     record_every = max(1, round(1.0 / (params.trajectory_hz * dt)))
+    # Records and checks fall on multiples of this many steps: MuJoCo runs the steps
+    # between them in one call (the same states as one call per step, less Python).
+    chunk = math.gcd(record_every, params.check_every_steps)
     max_steps = int(np.ceil(params.time_limit_s / dt))
     hold_checks = int(np.ceil(params.rest_hold_s / (params.check_every_steps * dt)))
     lin2, ang2 = params.rest_speed_m_s**2, params.rest_angular_speed_rad_s**2
@@ -92,8 +96,9 @@ def settle(
     times, poses = [0.0], [qpos_of().copy()]
     calm, status, step = 0, "timeout", 0
     while step < max_steps:
-        mujoco.mj_step(model, data)
-        step += 1
+        steps = min(chunk, max_steps - step)
+        mujoco.mj_step(model, data, steps)
+        step += steps
         if step % record_every == 0:
             times.append(data.time)
             poses.append(qpos_of().copy())
@@ -115,20 +120,72 @@ def settle(
     if times[-1] != data.time and status != "diverged":
         times.append(data.time)
         poses.append(qpos_of().copy())
+    if sleep_enabled(model):
+        wake_all(model, data)
+        mujoco.mj_forward(model, data)  # the contacts of the resting bodies, which sleep skipped
     return SettleOutcome(status, float(data.time), step, np.asarray(times), np.asarray(poses))
 
 
-_INSTABILITY_WARNINGS = (
+_INSTABILITY_WARNINGS = np.array([
     mujoco.mjtWarning.mjWARN_BADQPOS,
     mujoco.mjtWarning.mjWARN_BADQVEL,
     mujoco.mjtWarning.mjWARN_BADQACC,
-)
+], dtype=int)
 
 
 def _diverged(data: mujoco.MjData) -> bool:
     """True once MuJoCo has met a NaN/huge state (it then resets the state and warns)."""
-    warnings = data.warning
-    return any(warnings[w].number for w in _INSTABILITY_WARNINGS)
+    return bool(data.warning.number[_INSTABILITY_WARNINGS].any())
+
+
+# --- island sleeping -----------------------------------------------------------------
+#
+# MuJoCo freezes an island (bodies joined by contacts) once every body in it has stayed
+# slower than ``opt.sleep_tolerance`` for ``mjMINAWAKE`` steps: its velocities are set to
+# zero and it costs nothing (no integration, no collision with static geoms) until an
+# awake body touches it, pushes it or moves it through ``qpos``. Settled clutter or a
+# settled stack then waits for free while the released object falls. A sleeping body's
+# contacts with the static world are not computed, so :func:`settle` wakes everything
+# and recomputes them before it returns; and static bodies are placed once, so a model
+# that moves them between episodes calls :func:`static_kinematics`.
+
+SLEEP_TOLERANCE_DOC = ("MuJoCo island sleeping (m/s): bodies resting together below this speed for 10 steps are "
+                       "frozen until an awake body touches them; 0 = off")
+
+
+def set_sleep(model: mujoco.MjModel, tolerance_m_s: float) -> None:
+    """Let islands sleep below ``tolerance_m_s`` (m/s; rotations count times the body's size); 0 turns it off."""
+    if tolerance_m_s > 0:
+        model.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+        model.opt.sleep_tolerance = tolerance_m_s
+    else:
+        model.opt.enableflags &= ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+
+
+def sleep_enabled(model: mujoco.MjModel) -> bool:
+    return bool(model.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_SLEEP))
+
+
+def static_kinematics(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    """Kinematics of every body, the static ones included, after their poses in the model changed.
+
+    With sleeping enabled MuJoCo places static bodies once and then skips them; a model
+    that moves them between episodes (a bin of another pose) must have them placed again.
+    """
+    flags = model.opt.enableflags
+    model.opt.enableflags = flags & ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+    mujoco.mj_kinematics(model, data)
+    model.opt.enableflags = flags
+
+
+def wake_all(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    """Wake every sleeping island (MuJoCo's own wake rule, through a force applied for one kinematics pass)."""
+    if not sleep_enabled(model) or (data.tree_asleep < 0).all():
+        return
+    saved = data.qfrc_applied.copy()
+    data.qfrc_applied[:] = 1.0  # a tree under an applied force cannot sleep: mj_wake wakes its island
+    mujoco.mj_kinematics(model, data)
+    data.qfrc_applied[:] = saved
 
 
 def body_contacts(model: mujoco.MjModel, data: mujoco.MjData) -> list[tuple[int, int]]:

@@ -167,7 +167,7 @@ def simulate_scene(scene: StackScene, p: StackingParams, physics: PhysicsParams,
     """
     names = tuple(a.name for a in scene.assets)
     sim = compiled_scene(asset_folder(p.assets_dir, os.getcwd()), names, physics.timestep_s, physics.integrator,
-                    physics.friction, p.contact_solimp)
+                    physics.friction, p.contact_solimp, p.sleep_tolerance_m_s)
     mujoco.mj_resetData(sim.model, sim.data)  # nothing of the previous episode survives
     run = _Run()
     _settle_stack(sim, scene, p, physics, run)

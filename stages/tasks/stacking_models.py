@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 
 from pipeline.errors import InputError
-from stages.tasks.physics import PhysicsParams, free_joint_addresses, pose_at_rest
+from stages.tasks.physics import PhysicsParams, free_joint_addresses, pose_at_rest, set_sleep
 from stages.tasks.ycb import YcbAsset, add_box_body, load_asset, resolve_assets_dir
 
 if TYPE_CHECKING:
@@ -131,7 +131,7 @@ def _data_for(model: mujoco.MjModel) -> mujoco.MjData:
 
 @functools.lru_cache(maxsize=2048)  # a model is about 30 kB
 def compiled_scene(folder: str, names: tuple[str, ...], timestep_s: float, integrator: str, friction: float,
-              solimp: tuple[float, float, float]) -> CompiledScene:
+              solimp: tuple[float, float, float], sleep_tolerance_m_s: float = 0.0) -> CompiledScene:
     """A compiled scene per tuple of box types (and model options), per process.
 
     Building and compiling one takes about 0.4 ms, a twentieth of an episode's CPU; the
@@ -142,6 +142,7 @@ def compiled_scene(folder: str, names: tuple[str, ...], timestep_s: float, integ
     physics = PhysicsParams(timestep_s=timestep_s, integrator=integrator, friction=friction)
     assets = cached_assets(folder, tuple(sorted(set(names))))
     model = build_spec(tuple(assets[n] for n in names), physics, solimp).compile()
+    set_sleep(model, sleep_tolerance_m_s)
     body_ids = [model.body(f"o{i}").id for i in range(len(names))]
     qpos_adr, qvel_adr = free_joint_addresses(model, body_ids)
     object_of_geom = np.array([body_ids.index(b) if b in body_ids else -1 for b in model.geom_bodyid], dtype=int)

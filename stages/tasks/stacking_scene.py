@@ -13,6 +13,7 @@ import numpy as np
 from pydantic import Field, field_validator
 
 from pipeline.params import FloatRange, IntRange, Section
+from stages.tasks.physics import SLEEP_TOLERANCE_DOC
 from stages.tasks.stacking_geometry import FACES, box_rotation, face_half, rest_axis_of, rot_z
 from stages.tasks.stacking_models import CONTACT_SOLIMP, stacking_assets
 from stages.tasks.ycb import ASSETS_DIR_DOC, DEFAULT_ASSETS_DIR, YcbAsset
@@ -57,6 +58,8 @@ class StackingParams(Section):
     contact_solimp: tuple[float, float, float] = Field(
         CONTACT_SOLIMP, description="MuJoCo solimp (d0, dwidth, width in m) of every geom; see CONTACT_SOLIMP"
     )
+    # Off by default, as for clutter_placement (stages.tasks.physics, "island sleeping").
+    sleep_tolerance_m_s: float = Field(0.0, ge=0.0, le=0.1, description=SLEEP_TOLERANCE_DOC)
 
     @field_validator("stack_box_types", "placed_box_types")
     @classmethod
