@@ -133,12 +133,21 @@ def test_runtime_bin_scale_moves_its_collisions():
     assert not touches_wall_at(compiled_x)
 
 
-def test_objects_only_switches_the_bin_and_ground_off_for_its_block():
-    pool = clutter_models.pool_scene(_params(), PHYSICS)
-    static = [pool.ground, *pool.part_geoms]
-    with pool.objects_only():
-        assert not pool.model.geom_contype[static].any() and not pool.model.geom_conaffinity[static].any()
-    assert pool.model.geom_contype[static].all() and pool.model.geom_conaffinity[static].all()
+def test_colliding_only_tests_one_body_against_the_others_for_its_block():
+    p = _params()
+    pool = clutter_models.pool_scene(p, PHYSICS)
+    bin_ = _scene().container
+    a, b, c = (1 + p.clutter_assets.index(name) for name in ("003_cracker_box", "004_sugar_box", "061_foam_brick"))
+    pool.reset(bin_, [a, b, c])
+    for k in (a, b, c):  # all three overlapping on the bin floor
+        pool.place(k, np.array([bin_.x_m, bin_.y_m, bin_.floor_z_m + 0.02]), np.array([1.0, 0.0, 0.0, 0.0]))
+    before = pool.model.geom_contype.copy(), pool.model.geom_conaffinity.copy()
+    with pool.colliding_only(c, [a]):
+        mujoco.mj_kinematics(pool.model, pool.data)
+        mujoco.mj_collision(pool.model, pool.data)
+        pairs = {frozenset(pool.model.geom_bodyid[[k.geom1, k.geom2]]) for k in pool.data.contact[: pool.data.ncon]}
+    assert pairs == {frozenset((pool.bodies[a], pool.bodies[c]))}  # not b, not the bin, not the ground
+    assert all(np.array_equal(x, y) for x, y in zip(before, (pool.model.geom_contype, pool.model.geom_conaffinity)))
 
 
 @pytest.mark.parametrize("box_primitives", [True, False])

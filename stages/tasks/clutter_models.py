@@ -195,18 +195,22 @@ class PoolScene:
         static_kinematics(self.model, self.data)  # the bin's parts where this episode put them
 
     @contextlib.contextmanager
-    def objects_only(self):
-        """Collisions between the pool bodies only, while the block runs: the bin and ground collide with nothing.
+    def colliding_only(self, k: int, others: list[int]):
+        """While the block runs, MuJoCo collides pool body ``k`` with the pool bodies ``others`` and nothing else.
 
-        MuJoCo then tests fewer geom pairs; the contacts between bodies are the same.
+        MuJoCo then tests only those geom pairs (a pair collides when one geom's contype
+        shares a bit with the other's conaffinity); their contacts are the same.
         """
-        m, static = self.model, [self.ground, *self.part_geoms]
-        saved = m.geom_contype[static].copy(), m.geom_conaffinity[static].copy()
-        m.geom_contype[static], m.geom_conaffinity[static] = 0, 0
+        m = self.model
+        saved = m.geom_contype.copy(), m.geom_conaffinity.copy()
+        m.geom_contype[:], m.geom_conaffinity[:] = 0, 0
+        for i in others:
+            m.geom_contype[self.geoms[i]] = 1
+        m.geom_conaffinity[self.geoms[k]] = 1
         try:
             yield
         finally:
-            m.geom_contype[static], m.geom_conaffinity[static] = saved
+            m.geom_contype[:], m.geom_conaffinity[:] = saved
 
     def activate(self, k: int, on: bool) -> None:
         m = self.model

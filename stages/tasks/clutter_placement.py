@@ -80,35 +80,30 @@ def _euler_quat(euler: np.ndarray) -> np.ndarray:
     return quat
 
 
-def _overlap_depth(pool: PoolScene, k: int, others: np.ndarray) -> float:
-    """Deepest penetration (m, > 0) of pool body ``k`` into the bodies ``others``; 0 when clear."""
+def _overlap_depth(pool: PoolScene, k: int) -> float:
+    """Deepest penetration (m, > 0) of pool body ``k`` into the bodies MuJoCo may collide it with; 0 when clear."""
     m, d = pool.model, pool.data
     mujoco.mj_kinematics(m, d)
     mujoco.mj_collision(m, d)
     if d.ncon == 0:
         return 0.0
-    bodies = m.geom_bodyid[d.contact.geom]  # (ncon, 2), vectorised: this runs ~15 times an episode
-    body = pool.bodies[k]
-    mine = ((bodies[:, 0] == body) & np.isin(bodies[:, 1], others)) | ((bodies[:, 1] == body) & np.isin(bodies[:, 0], others))
-    if not mine.any():
-        return 0.0
-    return max(-float(d.contact.dist[mine].min()), 1e-4)
+    return max(-float(d.contact.dist.min()), 1e-4)
 
 
 def _rectify_overlaps(pool: PoolScene, order: list[int]) -> np.ndarray:
     """Lift each released pool body, in ``order``, until it overlaps none before it; returns the lifts (m).
 
-    Overlaps come from MuJoCo's collision pass. A body goes up by its deepest penetration
-    plus ``RECTIFY_GAP_M`` at a time, so it ends just above the bodies below: the clutter
-    falls a short way and piles up rather than raining down from bounding-sphere heights.
+    Overlaps come from MuJoCo's collision pass, restricted to the pairs of the body and
+    those before it. A body goes up by its deepest penetration plus ``RECTIFY_GAP_M`` at a
+    time, so it ends just above the bodies below: the clutter falls a short way and piles
+    up rather than raining down from bounding-sphere heights.
     """
     lifted = np.zeros(len(order))
-    with pool.objects_only():  # only overlaps between the bodies are rectified
-        for j, k in enumerate(order):
-            below = np.array([pool.bodies[i] for i in order[:j]], dtype=int)
-            a = pool.qpos_adr[k] + 2
+    for j, k in enumerate(order[1:], start=1):
+        a = pool.qpos_adr[k] + 2
+        with pool.colliding_only(k, order[:j]):
             for _ in range(MAX_RECTIFY_LIFTS):
-                depth = _overlap_depth(pool, k, below) if len(below) else 0.0
+                depth = _overlap_depth(pool, k)
                 if depth == 0.0:
                     break
                 pool.data.qpos[a] += depth + RECTIFY_GAP_M
