@@ -81,7 +81,6 @@ def settle(
             rest would otherwise count as settled on the first step.
     """
     qpos_adr, qvel_adr = free_joint_addresses(model, body_ids)
-    n = len(body_ids)
     qpos_of = _block_reader(data, "qpos", qpos_adr, 7)
     qvel_of = _block_reader(data, "qvel", qvel_adr, 6)
     dt = model.opt.timestep
@@ -93,6 +92,7 @@ def settle(
     hold_checks = int(np.ceil(params.rest_hold_s / (params.check_every_steps * dt)))
     lin2, ang2 = params.rest_speed_m_s**2, params.rest_angular_speed_rad_s**2
     bound = params.world_half_extent_m
+    warnings = data.warning.number  # a view: MuJoCo counts each kind of warning here as it steps
     times, poses = [0.0], [qpos_of().copy()]
     calm, status, step = 0, "timeout", 0
     while step < max_steps:
@@ -104,15 +104,15 @@ def settle(
             poses.append(qpos_of().copy())
         if step % params.check_every_steps:
             continue
-        qpos, qvel = qpos_of(), qvel_of()
-        if _diverged(data):
+        if any(warnings[w] for w in _INSTABILITY_WARNINGS):  # MuJoCo met a NaN/huge state and reset it
             status = "diverged"
             break
-        if np.abs(qpos[:, :2]).max() > bound or qpos[:, 2].min() < -1.0:
+        # Plain floats: for a handful of bodies Python arithmetic costs less than numpy's calls.
+        if any(abs(x) > bound or abs(y) > bound or z < -1.0 for x, y, z, *_ in qpos_of().tolist()):
             status = "left_world"
             break
-        speed2 = qvel * qvel
-        at_rest = speed2[:, :3].sum(1).max() < lin2 and speed2[:, 3:].sum(1).max() < ang2
+        at_rest = all(vx * vx + vy * vy + vz * vz < lin2 and wx * wx + wy * wy + wz * wz < ang2
+                      for vx, vy, vz, wx, wy, wz in qvel_of().tolist())
         calm = calm + 1 if (at_rest and data.time >= min_time_s) else 0
         if calm > hold_checks:
             status = "ok"
@@ -126,16 +126,11 @@ def settle(
     return SettleOutcome(status, float(data.time), step, np.asarray(times), np.asarray(poses))
 
 
-_INSTABILITY_WARNINGS = np.array([
+_INSTABILITY_WARNINGS = tuple(int(w) for w in (
     mujoco.mjtWarning.mjWARN_BADQPOS,
     mujoco.mjtWarning.mjWARN_BADQVEL,
     mujoco.mjtWarning.mjWARN_BADQACC,
-], dtype=int)
-
-
-def _diverged(data: mujoco.MjData) -> bool:
-    """True once MuJoCo has met a NaN/huge state (it then resets the state and warns)."""
-    return bool(data.warning.number[_INSTABILITY_WARNINGS].any())
+))
 
 
 # --- island sleeping -----------------------------------------------------------------

@@ -86,9 +86,11 @@ class _Run:
 def _overlaps(sim: CompiledScene) -> bool:
     """True if two boxes interpenetrate by more than :data:`OVERLAP_M` in the current state."""
     mujoco.mj_forward(sim.model, sim.data)
-    objects = sim.object_of_geom
-    return any(objects[c.geom1] >= 0 and objects[c.geom2] >= 0 and c.dist < -OVERLAP_M
-               for c in sim.data.contact[: sim.data.ncon])
+    contacts = sim.data.contact
+    if len(contacts) == 0:
+        return False
+    between_boxes = (sim.object_of_geom[contacts.geom] >= 0).all(axis=1)
+    return bool((between_boxes & (contacts.dist < -OVERLAP_M)).any())
 
 
 def _stack_top(sim: CompiledScene, n: int) -> float:
