@@ -76,7 +76,7 @@ tasks:
     orientation_rad: [0.0, 3.141592653589793]   # roll, pitch, yaw ~ U([0, pi]^3)
     release_clearance_m: 0.02        # bottle's bounding sphere above the rim and the clutter
     box_primitives: true             # box-shaped clutter collides as its oriented bounding box
-    sleep_tolerance_m_s: 0.005       # MuJoCo island sleeping: settled clutter waits for free (0: off)
+    sleep_tolerance_m_s: 0.0         # MuJoCo island sleeping, e.g. 0.005 m/s: 1.2-1.3x the episodes/s, another dataset (README)
   stacking:                  # SPEC A3 / thesis sec. 4.6: one more YCB box released onto a settled stack
     episodes: 5000
     assets_dir: assets/ycb   # relative: to the project root
@@ -98,6 +98,7 @@ tasks:
     stack_collapse_m: 0.01
     workspace_m: 0.6                 # the virtual container_* box the camera and crop aim at
     contact_solimp: [0.99, 0.999, 0.001]
+    sleep_tolerance_m_s: 0.0         # MuJoCo island sleeping (README): 5 % more episodes/s here
   piles:                     # SPEC B / thesis ch. 5: heavy objects dropped one by one into a loose pile
     episodes: 200            # piles (stiction benchmark: all labelled, pull tests included, in < 5 min on 2 cores)
     n_objects: [3, 8]        # n ~ U{3..8}

@@ -58,7 +58,7 @@ class ClutterPlacementParams(Section):
     box_primitives: bool = Field(True, description="clutter of kind 'box' collides as its oriented bounding box")
     # Off by default: on, settled clutter costs nothing while the bottle falls, but the
     # dataset is another one (stages.tasks.physics, "island sleeping"; README, speed).
-    sleep_tolerance_m_s: float = Field(0.005, ge=0.0, le=0.1, description=SLEEP_TOLERANCE_DOC)
+    sleep_tolerance_m_s: float = Field(0.0, ge=0.0, le=0.1, description=SLEEP_TOLERANCE_DOC)
 
     @field_validator("clutter_assets")
     @classmethod
