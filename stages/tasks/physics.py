@@ -158,6 +158,7 @@ def set_sleep(model: mujoco.MjModel, tolerance_m_s: float) -> None:
 
 
 def sleep_enabled(model: mujoco.MjModel) -> bool:
+    """True when ``model`` lets islands sleep (:func:`set_sleep`)."""
     return bool(model.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_SLEEP))
 
 
