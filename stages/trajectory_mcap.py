@@ -37,12 +37,12 @@ def _timestamp(ns: int) -> Timestamp:
     return Timestamp(seconds=ns // 1_000_000_000, nanos=ns % 1_000_000_000)
 
 
-def _transform(ns: int, child: str, position, quaternion_wxyz) -> FrameTransform:
-    w, x, y, z = (float(v) for v in quaternion_wxyz)
+def _transform(stamp: Timestamp, child: str, x: float, y: float, z: float, qw: float, qx: float, qy: float,
+               qz: float) -> FrameTransform:
+    """``child``'s pose in the world frame (m; unit quaternion), from Python floats."""
     return FrameTransform(
-        timestamp=_timestamp(ns), parent_frame_id=WORLD, child_frame_id=child,
-        translation=Vector3(x=float(position[0]), y=float(position[1]), z=float(position[2])),
-        rotation=Quaternion(x=x, y=y, z=z, w=w),
+        timestamp=stamp, parent_frame_id=WORLD, child_frame_id=child,
+        translation=Vector3(x=x, y=y, z=z), rotation=Quaternion(x=qx, y=qy, z=qz, w=qw),
     )
 
 
@@ -60,7 +60,8 @@ def _entity(ns: int, box: SceneBox) -> SceneEntity:
 
 def _write_episode(writer: McapShardWriter, result: EpisodeResult, start_ns: int) -> int:
     """Log one episode from ``start_ns``; returns the time its playback ends (ns)."""
-    static = [_transform(start_ns, frame, p, q) for frame, (p, q) in result.static_frames.items()]
+    stamp = _timestamp(start_ns)
+    static = [_transform(stamp, frame, *map(float, (*p, *q))) for frame, (p, q) in result.static_frames.items()]
     writer.write("/tf", FrameTransforms(transforms=static), start_ns)
     update = SceneUpdate(
         deletions=[SceneEntityDeletion(timestamp=_timestamp(start_ns), type=SceneEntityDeletion.ALL)],
@@ -70,16 +71,12 @@ def _write_episode(writer: McapShardWriter, result: EpisodeResult, start_ns: int
     episode = result.episode["episode"]
     poses = np.asarray(result.trajectory_poses, dtype=float)
     frames = [f"e{episode}/o{i}" for i in range(poses.shape[1])]
-    # Python floats and ints up front: the messages hold the same values, built ~3x faster.
+    # Python floats and ints up front, not numpy scalars: the same messages, built about twice as fast.
     offsets_ns = np.round(np.asarray(result.trajectory_times_s, dtype=float) * 1e9).astype(np.int64)
     for offset_ns, frame_poses in zip(offsets_ns.tolist(), poses.tolist()):
         ns = start_ns + offset_ns
         stamp = _timestamp(ns)
-        transforms = [
-            FrameTransform(timestamp=stamp, parent_frame_id=WORLD, child_frame_id=frame,
-                           translation=Vector3(x=x, y=y, z=z), rotation=Quaternion(x=qx, y=qy, z=qz, w=qw))
-            for frame, (x, y, z, qw, qx, qy, qz) in zip(frames, frame_poses)
-        ]
+        transforms = [_transform(stamp, frame, *pose) for frame, pose in zip(frames, frame_poses)]
         writer.write("/tf", FrameTransforms(transforms=transforms), ns)
         if ns == start_ns:
             writer.write("/scene", update, ns)

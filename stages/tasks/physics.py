@@ -167,7 +167,10 @@ def static_kinematics(model: mujoco.MjModel, data: mujoco.MjData) -> None:
 
     With sleeping enabled MuJoCo places static bodies once and then skips them; a model
     that moves them between episodes (a bin of another pose) must have them placed again.
+    Without sleeping MuJoCo's own kinematics places them at every step: nothing to do.
     """
+    if not sleep_enabled(model):
+        return
     flags = model.opt.enableflags
     model.opt.enableflags = flags & ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
     mujoco.mj_kinematics(model, data)
