@@ -76,7 +76,8 @@ tasks:
     orientation_rad: [0.0, 3.141592653589793]   # roll, pitch, yaw ~ U([0, pi]^3)
     release_clearance_m: 0.02        # bottle's bounding sphere above the rim and the clutter
     box_primitives: true             # box-shaped clutter collides as its oriented bounding box
-    sleep_tolerance_m_s: 0.0         # MuJoCo island sleeping, e.g. 0.005 m/s: 1.2-1.3x the episodes/s, another dataset (README)
+    sleep_tolerance_m_s: 0.01        # MuJoCo island sleeping: settled clutter frozen while the bottle falls, 1.3x the
+                                     # episodes/s (README, Simulation speed); 0 = off, the dataset of earlier runs
   stacking:                  # SPEC A3 / thesis sec. 4.6: one more YCB box released onto a settled stack
     episodes: 5000
     assets_dir: assets/ycb   # relative: to the project root

@@ -90,7 +90,7 @@ def test_bottle_dropped_far_off_lands_outside_and_fails():
     assert features["rel_xy_max"] > 1.5 and features["ground_contact"] == 1 and features["support"] == "ground"
 
 
-@pytest.mark.parametrize("sleep_m_s", [0.0, 0.005])  # sleeping skips static bodies: reset must still move the bin
+@pytest.mark.parametrize("sleep_m_s", [0.0, 0.01])  # sleeping skips static bodies: reset must still move the bin
 def test_pool_bin_matches_the_rebuilt_scene(sleep_m_s):
     """The pool model's runtime-scaled bin is the bin that final_scene compiles from the rows."""
     p = _params(sleep_tolerance_m_s=sleep_m_s)
@@ -204,7 +204,7 @@ def _same(a, b) -> bool:
     return json.dumps(a, sort_keys=True, default=float) == json.dumps(b, sort_keys=True, default=float)
 
 
-@pytest.mark.parametrize("sleep_m_s", [0.0, 0.005])  # sleeping: the bin must move with every episode
+@pytest.mark.parametrize("sleep_m_s", [0.0, 0.01])  # sleeping: the bin must move with every episode
 def test_an_episode_does_not_depend_on_what_ran_before(sleep_m_s):
     p = _params(sleep_tolerance_m_s=sleep_m_s)
     run = lambda e: cp.simulate_clutter_episode(p, PHYSICS, e, episode_rng(0, TASK, e))  # noqa: E731

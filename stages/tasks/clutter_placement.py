@@ -40,9 +40,9 @@ steps (MuJoCo's stability rule) instead of a four times smaller step. Clutter of
 cheaper than hull-hull ones and rest sooner on flat faces (about 15 % more episodes/s).
 The 48-hull bowl and 24-hull mug cost about 25 % and 10 % more per step while present;
 clutter is drawn without replacement, so there is at most one of each.
-``sleep_tolerance_m_s`` (off by default) lets MuJoCo freeze the settled clutter while the
-bottle falls (:mod:`stages.tasks.physics`, "island sleeping"): 1.2 to 1.3 times the
-episodes per second, the same outcome mix, another dataset.
+``sleep_tolerance_m_s`` (0.01 m/s by default, half the rest speed) lets MuJoCo freeze the
+settled clutter while the bottle falls (:mod:`stages.tasks.physics`, "island sleeping"):
+about 1.3 times the episodes per second of 0 (off), with the same outcome mix.
 
 Object ``i`` of an episode is the body ``o<i>`` in :func:`final_scene` (the manipuland is
 ``o0``), its geoms ``o<i>/cNN`` (the asset's convex parts) or ``o<i>/box``.

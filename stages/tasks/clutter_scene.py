@@ -56,9 +56,9 @@ class ClutterPlacementParams(Section):
     # Box-box and box-hull contacts cost less than hull-hull ones and rest sooner on flat
     # faces: about 15 % more episodes/s. The oriented boxes lie within 1-8 mm of the scans.
     box_primitives: bool = Field(True, description="clutter of kind 'box' collides as its oriented bounding box")
-    # Off by default: on, settled clutter costs nothing while the bottle falls, but the
-    # dataset is another one (stages.tasks.physics, "island sleeping"; README, speed).
-    sleep_tolerance_m_s: float = Field(0.0, ge=0.0, le=0.1, description=SLEEP_TOLERANCE_DOC)
+    # On by default: settled clutter costs nothing while the bottle falls (stages.tasks.physics,
+    # "island sleeping"). 0.01 m/s is half the rest speed; 0 gives the dataset of earlier runs.
+    sleep_tolerance_m_s: float = Field(0.01, ge=0.0, le=0.1, description=SLEEP_TOLERANCE_DOC)
 
     @field_validator("clutter_assets")
     @classmethod
