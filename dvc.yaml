@@ -13,8 +13,8 @@ stages:
         - pipeline
         - schemas
         - stages/config.py
-        - stages/simulate.py
-        - stages/trajectory_mcap.py
+        - stages/placement/simulate.py
+        - stages/placement/trajectory_mcap.py
         - stages/tasks
         - assets/ycb
       params:
@@ -31,7 +31,7 @@ stages:
         - datasets/${item}/episodes
         - pipeline
         - schemas
-        - stages/features.py
+        - stages/placement/features.py
         - stages/tasks
       params:
         - features
@@ -44,10 +44,10 @@ stages:
       cmd: outcome run modes --task ${item}
       deps:
         - datasets/${item}/features.parquet
-        - stages/modes.py
-        - stages/clustering.py
-        - stages/mode_keys.py
-        - stages/catalogue.py
+        - stages/modes/discovery.py
+        - stages/modes/clustering.py
+        - stages/modes/keys.py
+        - stages/modes/catalogue.py
       params:
         - modes
       outs:
@@ -73,7 +73,7 @@ stages:
       deps:
         - datasets/${item}/modes/modes.json
         - labels/${item}.yaml
-        - stages/labels.py
+        - stages/modes/labels.py
       params:
         - labels
       outs:
@@ -98,8 +98,8 @@ stages:
         - datasets/${item}/episodes
         - pipeline
         - schemas/depth.py
-        - stages/render.py
-        - stages/depth_mcap.py
+        - stages/imaging/render.py
+        - stages/imaging/depth_mcap.py
         - stages/depth
         - stages/tasks
         - assets/ycb
@@ -120,8 +120,8 @@ stages:
         - datasets/${item}/modes/modes.parquet
         - pipeline
         - schemas/depth.py
-        - stages/preprocess.py
-        - stages/depth_mcap.py
+        - stages/imaging/preprocess.py
+        - stages/imaging/depth_mcap.py
         - stages/depth/bitmap.py
         - stages/depth/container_frame.py
         - stages/depth/sobel.py
@@ -139,8 +139,8 @@ stages:
         - datasets/${item}/episodes
         - pipeline
         - schemas/depth.py
-        - stages/render.py
-        - stages/robust.py
+        - stages/imaging/render.py
+        - stages/imaging/robust.py
         - stages/depth
       params:
         - render
@@ -160,8 +160,8 @@ stages:
         - datasets/${item}/episodes
         - datasets/${item}/features.parquet
         - datasets/${item}/modes/modes.parquet
-        - stages/preprocess.py
-        - stages/robust.py
+        - stages/imaging/preprocess.py
+        - stages/imaging/robust.py
       params:
         - preprocess
       outs:
@@ -174,7 +174,7 @@ stages:
       deps:
         - datasets/${item}/preprocessed
         - datasets/${item}/features.parquet   # train.aux_features
-        - stages/train.py
+        - stages/learning/train.py
         - stages/models
       params:
         - train.models
@@ -218,7 +218,7 @@ stages:
         - models/${item}/model.pt
         - datasets/${item}/preprocessed
         - datasets/${item}/preprocessed_robust
-        - stages/evaluate.py
+        - stages/learning/evaluate.py
         - stages/models
       params:
         - evaluate.presence_min_pixels
@@ -244,7 +244,7 @@ stages:
       deps:
         - datasets/${item.task}/preprocessed
         - datasets/${item.task}/features.parquet
-        - stages/train.py
+        - stages/learning/train.py
         - stages/models
       params:
         - train.variants.${key}
@@ -285,7 +285,7 @@ stages:
         - models/${item.task}/variants/${key}/model.pt
         - datasets/${item.task}/preprocessed
         - datasets/${item.task}/preprocessed_robust
-        - stages/evaluate.py
+        - stages/learning/evaluate.py
         - stages/models
       params:
         - evaluate.presence_min_pixels
@@ -312,7 +312,7 @@ stages:
       deps:
         - models/${item.task}/model.pt
         - models/${item.task}/variants
-        - stages/ensemble.py
+        - stages/learning/ensemble.py
         - stages/models
       params:
         - train.ensembles.${key}
@@ -327,7 +327,7 @@ stages:
         - models/${item.task}/ensembles/${key}/model.pt
         - datasets/${item.task}/preprocessed
         - datasets/${item.task}/preprocessed_robust
-        - stages/evaluate.py
+        - stages/learning/evaluate.py
         - stages/models
       params:
         - evaluate.presence_min_pixels
@@ -352,8 +352,8 @@ stages:
       - pipeline
       - schemas/piles.py
       - stages/config.py
-      - stages/simulate.py
-      - stages/trajectory_mcap.py
+      - stages/placement/simulate.py
+      - stages/placement/trajectory_mcap.py
       - stages/tasks
     params:
       - simulate
@@ -368,7 +368,7 @@ stages:
       - pipeline
       - schemas/stiction.py
       - stages/stiction
-      - stages/stiction_stage.py
+      - stages/piles/stiction.py
       - stages/tasks
     params:
       - stiction
@@ -383,10 +383,10 @@ stages:
       - datasets/piles/stiction.parquet
       - pipeline
       - stages/depth
-      - stages/pile_perception.py
-      - stages/pile_singulation.py
+      - stages/piles/perception.py
+      - stages/piles/singulation.py
       - stages/stiction
-      - stages/stiction_stage.py
+      - stages/piles/stiction.py
     params:
       - pile_perception
       - stiction
@@ -400,7 +400,7 @@ stages:
       - datasets/piles/episodes
       - datasets/piles/stiction.parquet
       - stages/stiction
-      - stages/stiction_plots.py
+      - stages/piles/plots.py
     params:
       - stiction_plots
       - stiction

@@ -312,10 +312,10 @@ stiction:                    # SPEC B: extraction vector of every pile object, c
     offset: 0.5
     optimize: false
     refine: local            # closest point: sample rays, then two rings about the best (nelder-mead | none)
-  grasp:                     # W_g^c at the top grasp (stages/stiction_stage.py: top_grasp)
+  grasp:                     # W_g^c at the top grasp (stages/piles/stiction.py: top_grasp)
     max_force_n: 150.0
     max_torque_nm: 15.0
-  pull:                      # ground truth (stages/tasks/pile_pull.py)
+  pull:                      # ground truth (stages/tasks/piles/pull.py)
     hold_s: 0.5              # each force level held this long from rest
     threshold_m: 0.005       # COM displacement that counts as moved
     tolerance: 0.01          # final force bracket, relative

@@ -104,7 +104,7 @@ def simulate_and_features(task: str, episodes: int, workers: int, seed: int | No
     """
     from distributed import Client
 
-    from pipeline.cli import main as outcome
+    from cli.main import main as outcome
     from pipeline.runner import local_cluster
 
     with tempfile.TemporaryDirectory() as tmp:

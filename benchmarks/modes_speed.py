@@ -29,7 +29,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=10_000, help="episodes to build when --root is not given")
     args = parser.parse_args()
 
-    from pipeline.cli import main as outcome
+    from cli.main import main as outcome
     from pipeline.paths import TaskPaths
 
     tmp = None

@@ -40,8 +40,8 @@ def _warm() -> None:
     """Import the stage modules on a worker, so the timed runs do not pay for it."""
     import open3d  # noqa: F401  (the Embree caster's; 2 to 3 s to import)
 
-    import stages.preprocess  # noqa: F401
-    import stages.render  # noqa: F401
+    import stages.imaging.preprocess  # noqa: F401
+    import stages.imaging.render  # noqa: F401
 
 
 def _breakdown(root: Path, frames: int) -> dict[str, float]:
@@ -95,7 +95,7 @@ def main() -> None:
     import cv2
     from distributed import Client
 
-    from pipeline.cli import main as outcome
+    from cli.main import main as outcome
     from pipeline.runner import local_cluster
 
     cv2.setNumThreads(1)

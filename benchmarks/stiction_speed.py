@@ -39,9 +39,9 @@ def main() -> None:
     import pyarrow.parquet as pq
     from distributed import Client
 
-    from pipeline.cli import main as outcome
+    from cli.main import main as outcome
     from pipeline.runner import local_cluster
-    from stages.stiction_stage import stiction_path, summarise
+    from stages.piles.stiction import stiction_path, summarise
 
     params = yaml.safe_load((REPO / "params.yaml").read_text())
     if args.piles is not None:

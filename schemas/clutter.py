@@ -136,7 +136,7 @@ CLUTTER_FEATURES_V1 = TableSchema(
     ),
 )
 
-# Words for a mode's readable key (stages.mode_keys): column -> (word when the mode's mean
+# Words for a mode's readable key (stages.modes.keys): column -> (word when the mode's mean
 # is low, when high), in priority order. The thesis's two modes come out as
 # 'outside-below-rim' (or 'outside-on-ground') and 'inside-above-rim'.
 CLUTTER_FEATURE_WORDS = {

@@ -52,7 +52,7 @@ FEATURES_V1 = TableSchema(
 
 # Words for a mode's readable key: column -> (word when the mode's mean is low, when high),
 # in priority order. A mode key is built from the first features, in this order, whose
-# standardised difference from the other failures exceeds a threshold (stages.mode_keys).
+# standardised difference from the other failures exceeds a threshold (stages.modes.keys).
 FEATURE_WORDS = {
     "rel_xy_max": ("inside", "outside"),
     "max_vertex_z_above_rim_m": ("below-rim", "above-rim"),

@@ -176,7 +176,7 @@ STACK_CLUSTER_FEATURES = (
     "placed_above_top_m",
 )
 
-# Words for a mode's readable key (stages.mode_keys): column -> (word when the mode's
+# Words for a mode's readable key (stages.modes.keys): column -> (word when the mode's
 # mean is below the other failures', word when above), in priority order. Keys are
 # built among failures only (success is its own mode), so a failure whose stack still
 # stands is one where the placed box alone went wrong: it fell off.

@@ -3,7 +3,7 @@
 Frames: forces are in N along the world axes (z up); the *COM frame* sits at an
 object's centre of mass with world-aligned axes (SPEC B), so an extraction direction is
 a world unit vector. The grasp frame (``grasp_*``) is the top grasp of
-:func:`stages.stiction_labels.top_grasp`. No column holds NaN or an infinity: where a
+:func:`stages.piles.object_labels.top_grasp`. No column holds NaN or an infinity: where a
 quantity does not exist the ``status`` says why and the documented stand-in is used.
 
 ``status`` (first that applies):
@@ -72,7 +72,7 @@ STICTION_V1 = TableSchema(
         Column("grasp_x_m", _F64, "m", "top grasp origin, world x"),
         Column("grasp_y_m", _F64, "m", "top grasp origin, world y"),
         Column("grasp_z_m", _F64, "m", "top grasp origin, world z (top of the bounding box)"),
-        Column("pull_status", _STR, "", "moved | not_moved | unstable | diverged (stages.tasks.pile_pull)"),
+        Column("pull_status", _STR, "", "moved | not_moved | unstable | diverged (stages.tasks.piles.pull)"),
         Column("true_force_n", _F64, "N", "pull test: smallest force along the extraction direction that moved it"),
         Column("true_held_n", _F64, "N", "pull test: largest force that did not move it"),
         Column("pull_trials", _I64, "", "force levels tried"),

@@ -63,7 +63,7 @@ class McapProfile:
 
 
 # The columns the simulate stage fills for every task's episodes table, first and in this
-# order (stages/simulate.py sets seed and episode_seed; the task fills the rest).
+# order (stages/placement/simulate.py sets seed and episode_seed; the task fills the rest).
 SIMULATED_EPISODE_COLUMNS = (
     Column("episode", pa.int64(), "", "episode index within the task (0-based)"),
     Column("seed", pa.int64(), "", "global seed of the simulate stage"),

@@ -9,7 +9,7 @@ import shutil
 import pytest
 import yaml
 
-from pipeline.cli import main
+from cli.main import main
 from pipeline.paths import TaskPaths
 
 REPO = Path(__file__).resolve().parents[1]
@@ -78,7 +78,7 @@ def make_dataset(outcome, root: Path, seed: int) -> TaskPaths:
 @pytest.fixture(scope="session")
 def built(tmp_path_factory):
     """A small cuboid dataset (800 episodes) with its modes, shared by the tests (read-only)."""
-    from pipeline.cli import main
+    from cli.main import main
 
     root = tmp_path_factory.mktemp("modes")
     paths = make_dataset(lambda *a: main([str(x) for x in a]), root, seed=0)

@@ -17,7 +17,7 @@ from pipeline.paths import TaskPaths
 from tests.conftest import REPO, write_params
 from tests.test_repro_speed import load_benchmark
 
-COPIED = ("pipeline", "stages", "schemas", "labels", "assets", "dvc.yaml", ".dvcignore", ".dvc/config")
+COPIED = ("cli", "pipeline", "stages", "schemas", "labels", "assets", "dvc.yaml", ".dvcignore", ".dvc/config")
 
 
 def _dvc(cwd: Path, *args: str) -> subprocess.CompletedProcess:

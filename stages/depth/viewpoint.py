@@ -22,7 +22,7 @@ wide, then spans about 200-350 px of a 640 px Kinect image, well inside its 0.5-
 45-75 degrees elevation (a Kinect on a stand above a tabletop, looking down into the
 container), all azimuths, and 5 cm of target jitter so the container is not always centred.
 A task may differ in some of these keys (``render.task_viewpoint``, read through
-:meth:`stages.render.RenderParams.viewpoint_of`): ``clutter_placement`` looks into its
+:meth:`stages.imaging.render.RenderParams.viewpoint_of`): ``clutter_placement`` looks into its
 smaller bin from 0.7-1.0 m at 60-88 degrees, past the clutter piled inside it.
 """
 

@@ -1,6 +1,6 @@
 """An ensemble of trained classifiers of one task: the mean of their class probabilities.
 
-The ``ensemble`` stage (:mod:`stages.ensemble`) assembles one from checkpoints that the
+The ``ensemble`` stage (:mod:`stages.learning.ensemble`) assembles one from checkpoints that the
 ``train`` stage wrote, for example a task's own ``cnn_small`` with its raw-depth and ResNet
 variants. Each member reads its own input channels out of the ensemble's input, the union
 of the members' channels, so the ensemble is one model with one :class:`InputSpec` and

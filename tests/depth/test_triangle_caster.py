@@ -12,7 +12,7 @@ from stages.depth.camera import Intrinsics
 from stages.depth.raycast import geom_labels, raycast
 from stages.depth.triangle_caster import TriangleCaster, triangulable
 from stages.depth.viewpoint import ViewpointParams, sample_viewpoint
-from stages.tasks import clutter_placement as cp
+from stages.tasks.clutter import task as cp
 from stages.tasks.physics import PhysicsParams
 from tests.conftest import REPO
 from tests.depth.test_raycast import DOWN, INTR, OBLIQUE_BOXES, OBLIQUE_POSE, scene

@@ -12,8 +12,8 @@ import yaml
 from pipeline.artefacts import read_parquet, table_digest
 from pipeline.paths import TaskPaths
 from schemas.stiction import PERCEPTION_V1, STICTION_V1
-from stages.pile_perception import perception_path
-from stages.stiction_stage import stiction_path
+from stages.piles.perception import perception_path
+from stages.piles.stiction import stiction_path
 from tests.conftest import REPO
 
 pytestmark = [pytest.mark.sim, pytest.mark.slow]

@@ -1,4 +1,4 @@
-"""Stiction labels of pile objects (stages.stiction_stage): bound against pull tests, bad input."""
+"""Stiction labels of pile objects (stages.piles.stiction): bound against pull tests, bad input."""
 
 from __future__ import annotations
 
@@ -12,10 +12,10 @@ from pipeline.errors import ConfigError, InputError
 from pipeline.params import validate
 from pipeline.runner import episode_rng
 from schemas.stiction import CHECKED_PULLS, STICTION_V1
-from stages.pile_perception import PilePerceptionParams
+from stages.piles.perception import PilePerceptionParams
 from stages.stiction import Body, ContactForce, GraspLimits, StictionProblem, WrenchGraph
-from stages.stiction_labels import StictionParams, label_problem
-from stages.stiction_stage import label_pile, ok_piles, summarise
+from stages.piles.object_labels import StictionParams, label_problem
+from stages.piles.stiction import label_pile, ok_piles, summarise
 from stages.tasks import TASKS
 from stages.tasks.physics import PhysicsParams
 

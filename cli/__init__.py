@@ -1,0 +1,1 @@
+"""The ``outcome`` command line: running stages, inspecting artefacts, labelling modes, predicting."""

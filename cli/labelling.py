@@ -1,0 +1,63 @@
+"""The labeller's commands: ``outcome modes``, ``outcome label`` and ``outcome report``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+from pipeline.paths import TaskPaths
+from stages.modes.catalogue import mode_keys, read_catalogue
+from stages.modes.labels import UNLABELLED, check_labels, read_labels, set_label
+from stages.tasks import TASKS
+
+
+def _words(apart: list[dict]) -> str:
+    return ", ".join(f"{a['feature']} {'+' if a['difference_sd'] > 0 else ''}{a['difference_sd']:.1f} sd" for a in apart)
+
+
+def modes_command(root: Path, task: str, console: Console) -> None:
+    """Print the table of modes: key, size, share, what sets it apart, corrective action."""
+    TASKS.get(task)
+    paths = TaskPaths(root, task)
+    catalogue = read_catalogue(paths.modes_dir / "modes.json")
+    labels = read_labels(paths.labels)
+    counts = catalogue["counts"]
+    table = Table("key", "size", "share", "sets it apart (vs other failures)", "corrective action",
+                  title=f"{task}: {counts['placements']} placements, {counts['failures']} failures")
+    total = max(counts["placements"], 1)
+
+    def action(key: str) -> str:
+        return labels.get(key) or f"[bold red]{UNLABELLED}[/]"
+
+    table.add_row("success", str(counts["success"]), f"{counts['success'] / total:.1%}", "the instructor's rule", action("success"))
+    for mode in catalogue["modes"]:
+        table.add_row(mode["key"], str(mode["size"]), f"{mode['size'] / total:.1%}", _words(mode["sets_apart"]), action(mode["key"]))
+    table.add_row("[dim]noise[/]", str(counts["noise"]), f"{counts['noise'] / total:.1%}", "[dim]outliers, not a mode[/]", "[dim]-[/]")
+    console.print(table)
+    orphans, _ = check_labels(labels, mode_keys(catalogue))
+    if orphans:
+        console.print(f"[yellow]labels for modes that no longer exist:[/] {', '.join(orphans)} ({paths.labels})")
+
+
+def label_command(root: Path, task: str, key: str, action: str, console: Console) -> None:
+    """Set a mode's corrective action in ``labels/<task>.yaml``."""
+    TASKS.get(task)
+    paths = TaskPaths(root, task)
+    keys = mode_keys(read_catalogue(paths.modes_dir / "modes.json"))
+    set_label(paths.labels, keys, key, action)
+    console.print(f"{paths.labels}: {key} -> {action.strip()}")
+
+
+def report_command(root: Path, task: str, out: Path | None, examples: int, console: Console) -> Path:
+    """Write the labeller's HTML report; returns its path."""
+    from stages.config import load_project_params
+    from cli.report import write_report
+
+    TASKS.get(task)
+    params = load_project_params(root / "params.yaml")
+    out = out or root / "reports" / f"{task}.html"
+    write_report(root, task, params.simulate.physics, out, examples, console)
+    console.print(f"report written to {out}")
+    return out

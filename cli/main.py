@@ -1,0 +1,182 @@
+"""The ``outcome`` command line.
+
+``outcome run STAGE --task TASK [--set KEY=VALUE ...] [--workers N] [--scheduler ADDRESS] [--root DIR]``
+runs one stage (``dvc.yaml``'s commands are this same command); ``outcome show PATH``
+prints an artefact's schema, provenance and row counts; ``outcome list`` the registered
+stages and tasks; ``outcome modes|label|report TASK`` serve the labellers. User errors print one readable message and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+from rich.text import Text
+
+from pipeline.errors import FactoryError
+from pipeline.paths import find_root
+from pipeline.runner import SCHEDULER_ENV, RunnerOptions
+
+EXIT_USER_ERROR = 2
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="outcome",
+        description="outcome-factory: simulated task outcomes, failure modes, depth images and outcome models.",
+        epilog="Run 'outcome COMMAND --help' for a command's options. 'dvc repro' runs the whole pipeline.",
+    )
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    run = commands.add_parser("run", help="run one pipeline stage (what dvc.yaml calls)",
+                              description="Run one stage of the pipeline with optional parameter overrides.")
+    run.add_argument("stage", help="stage name (see 'outcome list')")
+    run.add_argument("--task", help="task name, e.g. cuboid_placement (see 'outcome list')")
+    run.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                     help="override a params.yaml value by its dotted key, e.g. tasks.cuboid_placement.episodes=100 "
+                          "(repeatable; VALUE is YAML)")
+    run.add_argument("--variant", default=None, metavar="NAME",
+                     help="train or evaluate the model variant NAME of train.variants instead of the task's own model; "
+                          "assemble (stage ensemble) or evaluate the ensemble NAME of train.ensembles")
+    run.add_argument("--workers", type=int, default=None,
+                     help="dask worker processes of the local cluster (default: one per core; 0: run in this process)")
+    run.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                     help=f"run on an existing dask.distributed scheduler (default: ${SCHEDULER_ENV}, else a local cluster)")
+    run.add_argument("--root", type=Path, default=None, metavar="DIR",
+                     help="project root holding params.yaml; outputs go under DIR/datasets and DIR/models "
+                          "(default: the nearest folder with dvc.yaml or params.yaml)")
+    run.add_argument("--params", type=Path, default=None, metavar="FILE",
+                     help="parameter file (default: ROOT/params.yaml)")
+
+    show = commands.add_parser("show", help="schema, provenance and row counts of an artefact",
+                               description="Describe a Parquet or MCAP artefact, or every artefact in a folder.")
+    show.add_argument("path", type=Path)
+
+    commands.add_parser("list", help="registered stages, tasks and models")
+
+    def task_command(name: str, help_text: str) -> argparse.ArgumentParser:
+        sub = commands.add_parser(name, help=help_text, description=help_text[0].upper() + help_text[1:] + ".")
+        sub.add_argument("task", help="task name, e.g. cuboid_placement")
+        sub.add_argument("--root", type=Path, default=None, metavar="DIR", help="project root (default: found from cwd)")
+        return sub
+
+    task_command("modes", "table of a task's modes: key, size, share, what sets it apart, corrective action")
+    label = task_command("label", "attach a corrective action to a mode in labels/TASK.yaml")
+    label.add_argument("mode", help="mode key (see 'outcome modes TASK')")
+    label.add_argument("action", help='corrective action, e.g. "push towards the centre of the container"')
+    report = task_command("report", "write an HTML page of every mode with example scenes, for labellers")
+    report.add_argument("--out", type=Path, default=None, help="output file (default: ROOT/reports/TASK.html)")
+    report.add_argument("--examples", type=int, default=8, help="example pictures per mode (default: 8)")
+    predict = commands.add_parser("predict", help="mode probabilities and corrective action of a depth image",
+                                  description="Classify a depth image with a trained model and print the corrective action.")
+    predict.add_argument("model", type=Path, help="checkpoint, e.g. models/cuboid_placement_single/model.pt")
+    predict.add_argument("image", type=Path, help="16-bit PNG depth (see --scale) or .npy of metres")
+    predict.add_argument("--scale", type=float, default=0.001, help="metres per PNG unit (default 0.001: millimetres)")
+    predict.add_argument("--intrinsics", default=None, metavar="FX,FY,CX,CY",
+                         help="camera intrinsics in pixels (default: the training camera's)")
+    predict.add_argument("--crop", default=None, metavar="U,V,W,H", help="crop in image pixels (default: centred)")
+    predict.add_argument("--before", type=Path, default=None, metavar="IMAGE",
+                         help="depth image of the same view before the placement (models reading the 'change' channel)")
+    predict.add_argument("--container", type=Path, default=None, metavar="FILE",
+                         help="JSON {\"pose_in_camera\": 4x4, \"inner_size_m\": [L, W, H]}: the container's inner box "
+                              "in the camera frame, metres (models reading the 'container_distance' channel)")
+    predict.add_argument("--labels", type=Path, default=None, help="labels file (default: ROOT/labels/TASK.yaml)")
+    predict.add_argument("--root", type=Path, default=None, metavar="DIR")
+    predict.add_argument("--json", action="store_true", help="print one JSON object")
+    return parser
+
+
+def _run_stage(args: argparse.Namespace, console: Console) -> None:
+    from pipeline.stage import STAGES, StageContext
+    from stages import load_stages
+    from stages.config import load_project_params
+
+    load_stages()
+    stage = STAGES.get(args.stage)
+    root = (args.root or find_root()).resolve()
+    if stage.needs_task and not args.task:
+        raise FactoryError(f"stage {stage.name!r} needs --task TASK (see 'outcome list')")
+    if args.variant and not stage.takes_variant:
+        raise FactoryError(f"stage {stage.name!r} takes no --variant (train, evaluate and ensemble do)")
+    params = load_project_params(args.params or root / "params.yaml", args.overrides)
+    if args.task:
+        from stages.config import task_params
+
+        task_params(params, args.task)  # unknown task: fails here, before any work
+    runner = RunnerOptions(workers=args.workers, scheduler=args.scheduler)
+    runner.resolved_workers()  # a bad --workers fails here, before any work
+    ctx = StageContext(stage.name, params, root, args.task, runner, console, args.variant)
+    started = time.perf_counter()
+    summary = stage.run(ctx)
+    title = stage.name + (f" {args.task}" if args.task else "") + (f" (variant {args.variant})" if args.variant else "")
+    table = Table(title=title, show_header=False)
+    for key, value in summary.items():
+        table.add_row(str(key), str(value))
+    table.add_row("wall time", f"{time.perf_counter() - started:.1f} s")
+    console.print(table)
+
+
+def _list(console: Console) -> None:
+    from pipeline.stage import STAGES
+    from stages import load_stages
+    from stages.tasks import TASKS
+
+    load_stages()
+    table = Table("kind", "name", "what")
+    for name in STAGES:
+        table.add_row("stage", name, STAGES.get(name).help)
+    for name in TASKS:
+        table.add_row("task", name, TASKS.get(name).doc)
+    from stages.models import MODELS
+
+    for name in MODELS:
+        table.add_row("model", name, f"{MODELS.get(name).kind}: {MODELS.get(name).doc}")
+    console.print(table)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``outcome`` console script."""
+    args = _parser().parse_args(argv)
+    console = Console(stderr=True)
+    out = Console()
+    try:
+        if args.command == "run":
+            _run_stage(args, console)
+        elif args.command == "show":
+            from cli.show import show
+
+            show(args.path, out)
+        elif args.command == "list":
+            _list(out)
+        elif args.command == "predict":
+            from cli.predict import predict, print_prediction
+
+            root = (args.root or find_root()).resolve()
+            result = predict(args.model, args.image, args.scale, args.intrinsics, args.crop, args.labels, root,
+                             before_path=args.before, container_path=args.container)
+            print_prediction(result, args.json, out)
+        else:
+            from cli import labelling as commands
+
+            root = (args.root or find_root()).resolve()
+            if args.command == "modes":
+                commands.modes_command(root, args.task, out)
+            elif args.command == "label":
+                commands.label_command(root, args.task, args.mode, args.action, out)
+            elif args.command == "report":
+                commands.report_command(root, args.task, args.out, args.examples, console)
+    except FactoryError as error:
+        console.print(Text.assemble(("error: ", "bold red"), str(error)), soft_wrap=True)
+        return EXIT_USER_ERROR
+    except KeyboardInterrupt:
+        console.print(Text("interrupted", style="red"))
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

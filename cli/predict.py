@@ -1,0 +1,214 @@
+"""``outcome predict MODEL IMAGE``: the mode of a depth image and its corrective action.
+
+The image goes through the preprocessing the model was trained on, read from the
+checkpoint: ground-plane removal (when the task's training data had it), heights above
+the fitted ground plane as a B-bit bitmap, the crop, the resize and the Sobel channels.
+A real camera's pose is not known, so the tabletop frame comes from the RANSAC plane fit
+itself (height = signed distance from the dominant plane). The crop is ``--crop U,V,W,H``
+in image pixels (for example around the container), else the centred square of the frame.
+A model that reads the ``change`` channel (the YCB tasks' own models) also needs
+``--before IMAGE``: the same view just before the placement, preprocessed alike with the
+plane fitted on the image after. One that reads ``container_distance`` needs
+``--container FILE``: the container's pose in the camera frame and its inner size
+(:func:`load_container`).
+
+Images: a 16-bit PNG with ``--scale`` metres per unit (default 0.001, millimetres; TUM
+frames use 0.0002), 0 = no depth; or a ``.npy`` array of metres, NaN = no depth.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from pipeline.errors import InputError
+from pipeline.paths import TaskPaths
+from stages.depth.bitmap import BitmapParams, Crop, cut, intensity_from_mm, resize
+from stages.depth.camera import Intrinsics
+from stages.depth.container_frame import (
+    CONTAINER_DISTANCE, ContainerBox, bitmap_channels, container_distance, with_container_distance,
+)
+from stages.depth.kinect import to_millimetres_u16
+from stages.depth.planes import PlaneRemovalParams, fit_plane, plane_distance
+from stages.depth.sobel import NEEDS_BEFORE, network_channels
+from stages.modes.labels import read_labels
+
+
+def load_depth(path: Path, scale: float) -> np.ndarray:
+    """Depth in metres (float32, NaN = none) from a 16-bit PNG or a ``.npy`` array."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{path}: no such file")
+    if path.suffix.lower() == ".npy":
+        try:
+            depth = np.load(path, allow_pickle=False)
+        except ValueError as error:
+            raise InputError(f"{path}: not a readable .npy array ({error})") from None
+        if depth.ndim != 2 or not np.issubdtype(depth.dtype, np.floating):
+            raise InputError(f"{path}: expected a 2-D float array of metres, found {depth.dtype} {depth.shape}")
+        depth = depth.astype(np.float32)
+        depth[~(depth > 0)] = np.nan
+    else:
+        image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        if image is None:
+            raise InputError(f"{path}: not an image (expected a 16-bit PNG of depth or a .npy of metres)")
+        if image.ndim != 2 or image.dtype != np.uint16:
+            raise InputError(f"{path}: expected a single-channel 16-bit depth image, found {image.dtype} {image.shape}")
+        depth = image.astype(np.float32) * np.float32(scale)
+        depth[image == 0] = np.nan
+    if not np.isfinite(depth).any():
+        raise InputError(f"{path}: the image holds no valid depth (all zero or NaN)")
+    return depth
+
+
+def parse_crop(text: str | None, shape: tuple[int, int], aspect: float) -> Crop:
+    """``U,V,W,H`` pixels, or the centred crop of the output's aspect (width / height)."""
+    if text:
+        try:
+            u, v, w, h = (int(p) for p in text.split(","))
+        except ValueError:
+            raise InputError(f"--crop {text!r}: expected U,V,WIDTH,HEIGHT in pixels") from None
+        if w <= 0 or h <= 0:
+            raise InputError(f"--crop {text!r}: width and height must be positive")
+        return Crop(u, v, w, h)
+    height, width = shape
+    h = min(height, int(width / aspect))
+    w = int(h * aspect)
+    return Crop((width - w) // 2, (height - h) // 2, w, h)
+
+
+def model_input(depth_m: np.ndarray, intrinsics: Intrinsics, meta: dict[str, Any], crop_text: str | None,
+                before_m: np.ndarray | None = None,
+                container: tuple[np.ndarray, ContainerBox] | None = None) -> np.ndarray:
+    """The (channels, H, W) float32 input the checkpoint's model expects (``before_m``: the
+    depth before the placement, metres, for the ``change`` channel; ``container``: the
+    camera -> container transform and the inner box, :func:`load_container`, for the
+    ``container_distance`` channel)."""
+    channels = tuple(meta["input_spec"]["channels"])
+    if CONTAINER_DISTANCE in channels and container is None:
+        raise InputError(f"this {meta['task']} model reads the {CONTAINER_DISTANCE!r} channel: pass --container FILE, "
+                         "the container's pose in the camera frame and its inner size (outcome predict --help)")
+    if NEEDS_BEFORE in channels and before_m is None:
+        raise InputError(f"this {meta['task']} model reads the {NEEDS_BEFORE!r} channel: pass --before IMAGE, the depth "
+                         "image of the same view just before the placement")
+    if before_m is not None and before_m.shape != depth_m.shape:
+        raise InputError(f"--before: expected an image of the same size as the image, {depth_m.shape[1]}x{depth_m.shape[0]} "
+                         f"px, got {before_m.shape[1]}x{before_m.shape[0]}")
+    plane_params = PlaneRemovalParams(**meta["plane_removal"])
+    plane = fit_plane(depth_m, intrinsics, plane_params.model_copy(update={"enabled": True}))
+    # The tabletop frame from the plane: height = n . p + d (unit normal towards the camera).
+    camera_to_world = np.eye(4)
+    camera_to_world[2, :3], camera_to_world[2, 3] = plane[:3], plane[3]
+    bitmap = BitmapParams(**meta["preprocess"]["bitmap"])
+    height, width = bitmap.output_px
+    crop = parse_crop(crop_text, depth_m.shape, width / height)
+
+    def window_of(depth_in: np.ndarray) -> np.ndarray:
+        """The crop of one image in millimetres, the plane fitted on the image after removed where the task's data had it."""
+        depth = depth_in.copy()
+        if plane_params.enabled:
+            depth[np.abs(plane_distance(depth_in, intrinsics, plane)) <= plane_params.distance_threshold_m] = np.nan
+        return cut(to_millimetres_u16(depth), crop)
+
+    def bitmap_of(window: np.ndarray) -> np.ndarray:
+        image = intensity_from_mm(window, camera_to_world, intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy,
+                                  (crop.u, crop.v), bitmap)
+        return resize(image, bitmap)
+
+    window = window_of(depth_m)
+    before = bitmap_of(window_of(before_m)) if NEEDS_BEFORE in channels else None
+    inputs = network_channels(bitmap_of(window), bitmap.bit_depth, bitmap_channels(channels), before)
+    if CONTAINER_DISTANCE not in channels:
+        return inputs
+    camera_to_container, box = container
+    distance = container_distance(window, camera_to_container, intrinsics.fx, intrinsics.fy, intrinsics.cx,
+                                  intrinsics.cy, (crop.u, crop.v), box)
+    return with_container_distance(inputs, channels, resize(distance, bitmap))
+
+
+def load_container(path: Path) -> tuple[np.ndarray, ContainerBox]:
+    """``--container FILE``: the container's pose in the camera frame and its inner size.
+
+    The file is JSON: ``{"pose_in_camera": 4x4 rows, "inner_size_m": [L, W, H]}``, the pose
+    mapping container-frame points (origin at the centre of the inner floor surface, z up)
+    to camera-frame points (OpenCV axes: x right, y down, z forward), metres; L, W, H the
+    inner length, width and rim height. Returns the camera -> container transform and the
+    box in its own frame.
+    """
+    try:
+        data = json.loads(Path(path).read_text())
+        pose = np.asarray(data["pose_in_camera"], dtype=np.float64)
+        length, width, height = (float(v) for v in data["inner_size_m"])
+    except FileNotFoundError:
+        raise InputError(f"--container {path}: no such file") from None
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise InputError(f"--container {path}: expected JSON with 'pose_in_camera' (4x4) and 'inner_size_m' "
+                         f"([L, W, H] metres), got an error: {error!r}") from None
+    if pose.shape != (4, 4) or not np.allclose(pose[3], [0, 0, 0, 1]) or not np.allclose(
+            pose[:3, :3] @ pose[:3, :3].T, np.eye(3), atol=1e-4):
+        raise InputError(f"--container {path}: 'pose_in_camera' must be a 4x4 rigid transform, got {pose.tolist()}")
+    if min(length, width, height) <= 0:
+        raise InputError(f"--container {path}: 'inner_size_m' must be positive, got {[length, width, height]}")
+    return np.linalg.inv(pose), ContainerBox(0.0, 0.0, 0.0, 0.0, length, width, height)
+
+
+def predict(model_path: Path, image_path: Path, scale: float, intrinsics_text: str | None, crop: str | None,
+            labels_path: Path | None, root: Path, before_path: Path | None = None,
+            container_path: Path | None = None) -> dict[str, Any]:
+    """Mode probabilities and corrective actions for one depth image (and the one before the placement)."""
+    import torch
+
+    from stages.models.checkpoint import load_checkpoint
+
+    model, meta = load_checkpoint(model_path)
+    depth = load_depth(image_path, scale)
+    given = {} if intrinsics_text is None else _intrinsics(intrinsics_text)
+    intrinsics = Intrinsics(**{**meta["intrinsics"], "width": depth.shape[1], "height": depth.shape[0], **given})
+    before = None if before_path is None else load_depth(before_path, scale)
+    container = None if container_path is None else load_container(container_path)
+    x = torch.from_numpy(model_input(depth, intrinsics, meta, crop, before, container))[None]
+    with torch.inference_mode():
+        probabilities = torch.softmax(model(x), dim=1)[0].numpy()
+    labels_path = labels_path or TaskPaths(root, meta["task"]).labels
+    labels = read_labels(labels_path)
+    classes = meta["classes"]
+    modes = classes if meta["kind"] == "classifier" else classes[2:]
+    unknown = [m for m in modes if m not in labels]
+    if len(unknown) == len(modes) and labels:
+        raise InputError(f"{labels_path}: none of the model's modes ({', '.join(modes)}) has a label; "
+                         f"are these the labels of another task? (the model is for {meta['task']})")
+    if meta["kind"] == "classifier":
+        scores = {c: float(p) for c, p in zip(classes, probabilities)}
+    else:  # a segmenter: each mode's share of the pixels labelled as some mode
+        labels_map = probabilities.argmax(0)
+        counts = np.array([(labels_map == i).sum() for i in range(len(classes))], dtype=float)[2:]
+        scores = {c: float(n / counts.sum()) if counts.sum() else 0.0 for c, n in zip(modes, counts)}
+    best = max(scores, key=scores.get)
+    return {"model": str(model_path), "task": meta["task"], "kind": meta["kind"], "image": str(image_path),
+            "probabilities": scores, "mode": best, "action": labels.get(best), "labels": str(labels_path)}
+
+
+def _intrinsics(text: str) -> dict[str, float]:
+    try:
+        fx, fy, cx, cy = (float(p) for p in text.split(","))
+    except ValueError:
+        raise InputError(f"--intrinsics {text!r}: expected FX,FY,CX,CY in pixels") from None
+    return {"fx": fx, "fy": fy, "cx": cx, "cy": cy}
+
+
+def print_prediction(result: dict[str, Any], as_json: bool, console) -> None:
+    if as_json:
+        print(json.dumps(result))
+        return
+    from rich.table import Table
+
+    word = "probability" if result["kind"] == "classifier" else "share of mode pixels"
+    table = Table("mode", word, "corrective action", title=f"{result['image']} ({result['task']}, {result['kind']})")
+    for mode, p in sorted(result["probabilities"].items(), key=lambda kv: -kv[1]):
+        table.add_row(mode, f"{p:.3f}", "")
+    console.print(table)
+    console.print(f"most likely: [bold]{result['mode']}[/] -> {result['action'] or 'UNLABELLED'}")

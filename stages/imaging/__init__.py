@@ -1,0 +1,1 @@
+"""Imaging stages: synthetic Kinect depth of every outcome and the network inputs made from it."""

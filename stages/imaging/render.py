@@ -1,0 +1,353 @@
+"""Stage ``render``: a synthetic Kinect v1 depth frame of every episode's final scene (SPEC A5).
+
+For each episode of ``datasets/<task>/episodes/`` that ended ``ok``: rebuild the scene at
+rest (``Task.render_scene`` where a task has one, else ``Task.final_scene``), sample a viewpoint looking at the container
+(:mod:`stages.depth.viewpoint`, from ``episode_rng(seed, task + ".camera", episode)``), ray
+cast the ideal depth and the instance mask (:mod:`stages.depth.raycast`), apply the
+Kinect model (:func:`stages.depth.kinect.simulate_kinect`, from its own generator
+``episode_rng(seed, task + ".kinect", episode)``), and remove the ground plane by RANSAC
+where ``render.plane_removal_tasks`` lists the task (SPEC A5: on for cuboid_placement).
+``render.seed`` other than 0 renders the same episodes from other viewpoints with other
+noise (streams ``task + ".<seed>.camera"`` and ``".<seed>.kinect"``), for a robustness test set.
+A task that declares ``scene_before_release`` (the YCB tasks) gets a second depth image of
+the same view just before the placement, as the robot's camera saw it before letting go.
+
+Writes ``datasets/<task>/depth/``: ``frames-NNNNN.parquet`` (:data:`schemas.depth.FRAMES_V2`:
+depth in uint16 millimetres with 0 = none, mask, intrinsics, world -> camera pose, plane,
+flag) and ``frames-NNNNN.mcap`` (:data:`schemas.depth.FRAMES_MCAP_V2`) per shard of
+``render.shard_episodes`` episodes. The shards follow from the params alone and each is
+written under its own index, so the dataset is the same whatever the worker count.
+
+Recipe: ``outcome run render --task cuboid_placement [--workers 2]``.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections import Counter
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+from pydantic import Field, ValidationInfo, field_validator, model_validator
+
+from pipeline.artefacts import read_parquet, staged_dir
+from pipeline.errors import InputError
+from pipeline.mcap_io import write_bytes_atomic
+from pipeline.params import Section, params_hash, with_keys
+from pipeline.provenance import Provenance, file_digest
+from pipeline.registry import did_you_mean
+from pipeline.runner import Shard, episode_rng, make_shards, run_shards
+from pipeline.stage import STAGES, Stage, StageContext
+from schemas.depth import (
+    DEPTH_DIR, FLAG_CAMERA_INSIDE, FLAG_NO_CONTAINER, FLAG_OK, FLAG_SEES_NOTHING, FLAGS, FRAMES_V2, MASK_CONTAINER,
+)
+from stages.config import SECTIONS
+from stages.depth.camera import Intrinsics, project
+from stages.depth.kinect import KinectParams, simulate_kinect
+from stages.depth.planes import PlaneRemovalParams, remove_ground_plane
+from stages.depth.raycast import geom_labels, raycast
+from stages.depth.viewpoint import ViewpointParams, Viewpoint, geom_containing, sample_viewpoint
+from stages.imaging.depth_mcap import FrameView, frames_shard, parquet_bytes, worker_setup
+from stages.tasks import TASKS
+from stages.tasks.base import RenderScene, Task
+from stages.tasks.physics import pose_at_rest
+
+STAGE = "render"
+SUMMARY_COLUMNS = ["flag", "valid_share", "plane_removed_share", "plane_error_deg"]
+
+
+class RenderParams(Section):
+    """``render``: camera, viewpoints, sensor model, plane removal and sharding."""
+
+    shard_episodes: int = Field(100, ge=1, le=100_000, description="episodes per shard (one Parquet + one MCAP file)")
+    seed: int = Field(0, ge=0, le=2**31 - 1, description="camera and sensor streams; another value: other views and noise")
+    intrinsics: Intrinsics = Intrinsics()
+    viewpoint: ViewpointParams = ViewpointParams()
+    task_viewpoint: dict[str, dict[str, Any]] = Field(
+        {}, description="task -> the viewpoint keys that differ for it (e.g. a closer, steeper camera)")
+    kinect: KinectParams = KinectParams()
+    # 1.2 cm rather than 2: the container's inner floor is 2 cm above the ground, and
+    # the noise sigma near the container (1-1.8 m) is 2-5 mm. The ground holds most of the
+    # valid points (about 70 %), so 100 RANSAC hypotheses on 3000 points miss it with a
+    # probability under 1e-6 before the least-squares refits: 40 % of the fit's time saved.
+    plane_removal: PlaneRemovalParams = PlaneRemovalParams(distance_threshold_m=0.012, iterations=100,
+                                                           max_fit_points=3000)
+    plane_removal_tasks: tuple[str, ...] = Field(("cuboid_placement", "cuboid_placement_single"),
+                                                 description="tasks whose ground plane is removed (SPEC A5: A1)")
+    raycast_step_px: int = Field(3, ge=1, le=8, description="coarse ray spacing (stages.depth.raycast); 1: every ray")
+    raycaster: Literal["embree", "mujoco"] = Field(
+        "embree", description="embree: boxes and meshes as triangles through Open3D's Embree where a scene has no "
+                              "curved primitives (the same hits, 2.3x faster on the YCB clutter); mujoco: mj_multiRay")
+    max_depth_m: float = Field(10.0, gt=0.0, le=60.0, description="ideal depths beyond this count as nothing hit")
+    min_valid_pixels: int = Field(500, ge=1, description="fewer measured pixels: flag 'sees_nothing'")
+    point_cloud_stride_px: int = Field(4, ge=0, le=64, description="MCAP point cloud pixel spacing; 0: no cloud")
+
+    @field_validator("task_viewpoint")
+    @classmethod
+    def _viewpoint_keys(cls, value: dict[str, dict[str, Any]], info: ValidationInfo) -> dict[str, dict[str, Any]]:
+        for task, keys in value.items():
+            try:
+                with_keys(info.data.get("viewpoint", ViewpointParams()), keys)
+            except ValueError as error:
+                raise ValueError(f"{task}: {error}") from None
+        return value
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "RenderParams":
+        for key, names in (("plane_removal_tasks", self.plane_removal_tasks), ("task_viewpoint", self.task_viewpoint)):
+            for name in names:
+                if name not in TASKS:
+                    raise ValueError(f"{key}: unknown task {name!r}.{did_you_mean(name, set(TASKS))}"
+                                     f" Known tasks: {', '.join(TASKS)}")
+        if self.min_valid_pixels < self.plane_removal.ransac_n:
+            # A frame kept as 'ok' must have enough points for the plane fit.
+            raise ValueError(f"min_valid_pixels: expected at least plane_removal.ransac_n = "
+                             f"{self.plane_removal.ransac_n}, got {self.min_valid_pixels}")
+        return self
+
+    def viewpoint_of(self, task: str) -> ViewpointParams:
+        """The viewpoint ranges of ``task``: ``viewpoint`` with its ``task_viewpoint`` keys."""
+        return with_keys(self.viewpoint, self.task_viewpoint.get(task, {}))
+
+    def plane_params(self, task: str) -> PlaneRemovalParams:
+        """Plane removal for ``task``: enabled when switched on and the task is listed."""
+        enabled = self.plane_removal.enabled and task in self.plane_removal_tasks
+        return self.plane_removal.model_copy(update={"enabled": enabled})
+
+
+SECTIONS.add(STAGE, RenderParams)
+
+
+@dataclass(frozen=True, eq=False)
+class FrameShard(Shard):
+    """A shard of ``ok`` episodes with their table rows (``start``/``stop`` index the ok list)."""
+
+    episode_rows: tuple = ()
+    object_rows: tuple = ()  # per episode, a tuple of its object rows in object order
+
+    def describe(self) -> str:
+        ids = [row["episode"] for row in self.episode_rows]
+        return f"shard {self.index} (episodes {ids[0]}..{ids[-1]})" if ids else f"shard {self.index} (empty)"
+
+
+def container_box_px(episode: dict, viewpoint: Viewpoint, intr: Intrinsics) -> tuple[float, ...]:
+    """(u_min, v_min, u_max, v_max) of the container's projected outer box, pixels.
+
+    The whole image when a corner lies behind the camera.
+    """
+    c, s = math.cos(episode["container_yaw_rad"]), math.sin(episode["container_yaw_rad"])
+    hx = episode["container_inner_x_m"] / 2 + episode["wall_thickness_m"]
+    hy = episode["container_inner_y_m"] / 2 + episode["wall_thickness_m"]
+    top = episode["wall_thickness_m"] + episode["container_height_m"]
+    local = np.array([[sx * hx, sy * hy, z] for sx in (-1, 1) for sy in (-1, 1) for z in (0.0, top)])
+    world = local @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    world[:, :2] += (episode["container_x_m"], episode["container_y_m"])
+    pose = viewpoint.pose
+    uv, z = project((world - pose.position) @ pose.rotation, intr)
+    if np.any(z <= 0):
+        return (0.0, 0.0, float(intr.width - 1), float(intr.height - 1))
+    return (float(uv[:, 0].min()), float(uv[:, 1].min()), float(uv[:, 0].max()), float(uv[:, 1].max()))
+
+
+def millimetres(depth_m: np.ndarray) -> np.ndarray:
+    """float32 metres (NaN = none) to uint16 millimetres (0 = none), rounded.
+
+    :func:`stages.depth.kinect.to_millimetres_u16` in float32 and in place: a quarter
+    of its time on a 640x480 frame.
+
+    Raises:
+        InputError: A depth beyond 65.535 m, which uint16 millimetres cannot hold.
+    """
+    mm = depth_m * np.float32(1000.0)
+    np.copyto(mm, np.float32(0.0), where=~(mm >= 0.5))  # NaN compares False: it becomes 0 too
+    if mm.size and float(mm.max()) >= 65535.5:
+        raise InputError(f"depth_m: expected depths up to 65.535 m to store as uint16 mm, got {float(mm.max()) / 1e3:.3f} m")
+    mm += np.float32(0.5)  # values are >= 0: truncation after + 0.5 rounds
+    return mm.astype(np.uint16)
+
+
+def scene_for_render(task: Task, episode: dict, objects: list[dict], physics: Any) -> RenderScene:
+    """The task's ``render_scene`` where it has one, else its ``final_scene`` (compiled anew)."""
+    if task.render_scene is not None:
+        return task.render_scene(episode, objects, physics)
+    model, data = task.final_scene(episode, objects, physics)
+    return RenderScene(model, data, geom_labels(model), functools.partial(pose_at_rest, model, data))
+
+
+def before_release_depth(task, scene: RenderScene, objects, view, params: RenderParams, plane: PlaneRemovalParams,
+                         rng: np.random.Generator) -> np.ndarray:
+    """Depth (m, NaN = none) of the same view just before the release: the settled scene the
+    camera saw before the placement, with its own sensor noise (``rng``), and the ground
+    plane removed as in the frame after. Leaves ``scene`` posed as before the release.
+    """
+    scene.pose(task.scene_before_release(list(objects)))
+    cast = raycast(scene.model, scene.data, view.pose, params.intrinsics, params.max_depth_m, params.raycast_step_px,
+                   scene.labels, params.raycaster)
+    measured = simulate_kinect(cast.depth_m, params.intrinsics, params.kinect, rng)
+    return remove_ground_plane(measured, params.intrinsics, plane).depth_m
+
+
+def render_frame(task_name: str, episode: dict, objects: tuple, physics: Any, params: RenderParams,
+                 plane: PlaneRemovalParams, seed: int) -> tuple[dict, FrameView]:
+    """One episode's frame: its table row (:data:`FRAMES_V2`) and its MCAP view.
+
+    Flags, in the order they are checked: ``camera_inside_object`` (the sampled camera
+    centre lies in a geom or below the ground; nothing is cast, the images are zero),
+    ``sees_nothing`` (the sensor model returns fewer than ``min_valid_pixels`` depths;
+    zero depth), ``container_out_of_view`` (the scene has a container but no container
+    pixel is in the clean mask; the images are kept), else ``ok``. A task with a
+    ``scene_before_release`` also gets ``before_depth_mm``: the same view just before the
+    placement, with its own sensor noise (stream ``<task>.kinect.before``).
+
+    Args:
+        task_name: The registered task whose ``final_scene`` rebuilds the episode.
+        episode: The episode's row of the episodes table.
+        objects: Its rows of the objects table, in object order.
+        physics: ``simulate.physics`` (the scene is rebuilt with the same model options).
+        params: The ``render`` section.
+        plane: Plane removal for this task (:meth:`RenderParams.plane_params`).
+        seed: The global seed (``simulate.seed``).
+    """
+    intr = params.intrinsics
+    index = int(episode["episode"])
+    task = TASKS.get(task_name)
+    scene = scene_for_render(task, episode, list(objects), physics)
+    centre = np.array([episode["container_x_m"], episode["container_y_m"],
+                       episode["container_floor_z_m"] + episode["container_height_m"] / 2])
+    stream = task_name if params.seed == 0 else f"{task_name}.{params.seed}"
+    view = sample_viewpoint(params.viewpoint_of(task_name), centre, episode["container_yaw_rad"],
+                            episode_rng(seed, f"{stream}.camera", index))
+    depth = np.full(intr.shape, np.nan, dtype=np.float32)
+    mask = np.zeros(intr.shape, dtype=np.uint8)
+    fitted, removed = None, 0.0
+    if geom_containing(scene.model, scene.data, view.pose.position) is not None:
+        flag = FLAG_CAMERA_INSIDE
+    else:
+        labels = scene.labels
+        cast = raycast(scene.model, scene.data, view.pose, intr, params.max_depth_m, params.raycast_step_px, labels,
+                       params.raycaster)
+        mask = cast.mask
+        measured = simulate_kinect(cast.depth_m, intr, params.kinect, episode_rng(seed, f"{stream}.kinect", index))
+        if np.count_nonzero(np.isfinite(measured)) < params.min_valid_pixels:
+            flag = FLAG_SEES_NOTHING
+        else:
+            result = remove_ground_plane(measured, intr, plane)
+            depth, fitted, removed = result.depth_m, result.plane, float(result.plane_mask.mean())
+            # A task without container geoms (stacking aims at a workspace box) has none to miss.
+            missed = np.any(labels == MASK_CONTAINER) and not np.any(mask == MASK_CONTAINER)
+            flag = FLAG_NO_CONTAINER if missed else FLAG_OK
+    before_mm = None
+    if task.scene_before_release is not None and flag != FLAG_CAMERA_INSIDE:
+        before_mm = millimetres(before_release_depth(task, scene, objects, view, params, plane,
+                                                     episode_rng(seed, f"{stream}.kinect.before", index)))
+    depth_mm = millimetres(depth)
+    true_normal = view.pose.rotation[2]  # world up in the camera frame: the third row of R
+    error = None if fitted is None else math.degrees(math.acos(min(1.0, abs(float(np.dot(fitted[:3], true_normal))))))
+    box = container_box_px(episode, view, intr)
+    row = {
+        "episode": index, "flag": flag, "n_objects": len(objects),
+        "width": intr.width, "height": intr.height, "fx": intr.fx, "fy": intr.fy, "cx": intr.cx, "cy": intr.cy,
+        "depth_mm": depth_mm.tobytes(), "mask": mask.tobytes(),
+        "before_depth_mm": None if before_mm is None else before_mm.tobytes(),
+        "world_to_camera": view.pose.world_to_camera().ravel().tolist(),
+        "camera_x_m": view.pose.position[0], "camera_y_m": view.pose.position[1], "camera_z_m": view.pose.position[2],
+        "distance_m": view.distance_m, "elevation_deg": view.elevation_deg, "azimuth_deg": view.azimuth_deg,
+        "target_x_m": view.target[0], "target_y_m": view.target[1], "target_z_m": view.target[2],
+        **{f"plane_{k}": (None if fitted is None else fitted[i]) for i, k in enumerate("abcd")},
+        "plane_error_deg": error,
+        "valid_share": float(np.count_nonzero(depth_mm)) / depth_mm.size, "plane_removed_share": removed,
+        "container_u_min_px": box[0], "container_v_min_px": box[1],
+        "container_u_max_px": box[2], "container_v_max_px": box[3],
+    }
+    return row, FrameView(index, flag, depth_mm, mask, view.pose, before_mm)
+
+
+def render_shard(shard: FrameShard, task_name: str, params: RenderParams, physics: Any,
+                 seed: int, provenance: Provenance) -> tuple[bytes, bytes, pa.Table]:
+    """Render one shard on a dask worker: its Parquet bytes, MCAP bytes and summary columns."""
+    worker_setup()  # one OpenCV thread; malloc fit for image-sized arrays
+    plane = params.plane_params(task_name)
+    rows, views = [], []
+    for episode, objects in zip(shard.episode_rows, shard.object_rows):
+        row, view = render_frame(task_name, episode, objects, physics, params, plane, seed)
+        rows.append(row)
+        views.append(view)
+    table = pa.Table.from_pylist(rows, schema=FRAMES_V2.arrow())
+    mcap = frames_shard(views, params.intrinsics, provenance, params.point_cloud_stride_px)
+    return parquet_bytes(table, FRAMES_V2, provenance), mcap, table.select(SUMMARY_COLUMNS)
+
+
+def _shards(episodes: pa.Table, objects: pa.Table, size: int) -> list[FrameShard]:
+    """Shards of the ``ok`` episodes, each carrying its rows (objects in object order)."""
+    ok = episodes.filter(pc.equal(episodes.column("status"), "ok")).sort_by("episode").to_pylist()
+    per_episode: dict[int, list[dict]] = {}
+    for row in objects.sort_by([("episode", "ascending"), ("object", "ascending")]).to_pylist():
+        per_episode.setdefault(row["episode"], []).append(row)
+    return [
+        FrameShard(s.index, s.start, s.stop, tuple(ok[s.start:s.stop]),
+                   tuple(tuple(per_episode.get(r["episode"], ())) for r in ok[s.start:s.stop]))
+        for s in make_shards(len(ok), size)
+    ]
+
+
+def run(ctx: StageContext) -> dict[str, Any]:
+    """Render every 'ok' episode of ``ctx.task``; returns the readable summary."""
+    return render_into(ctx, ctx.params.render, ctx.paths.dataset / DEPTH_DIR)
+
+
+def render_into(ctx: StageContext, params: RenderParams, out_dir, keep_episodes=None) -> dict[str, Any]:
+    """Render the 'ok' episodes of ``ctx.task`` (only ``keep_episodes`` when given) into ``out_dir``."""
+    task = TASKS.get(ctx.task)
+    seed = ctx.params.simulate.seed
+    paths = ctx.paths
+    episodes = read_parquet(paths.episodes_table, task.episode_schema)
+    objects = read_parquet(paths.objects_table, task.object_schema)
+    if keep_episodes is not None:
+        kept = pa.array(sorted(keep_episodes), pa.int64())
+        episodes = episodes.filter(pc.is_in(episodes.column("episode"), kept))
+        objects = objects.filter(pc.is_in(objects.column("episode"), kept))
+    provenance = Provenance(
+        schema="", schema_version=0, stage=STAGE, params_hash=params_hash(params, {"seed": seed}),
+        inputs={str(p.relative_to(ctx.root)): file_digest(p) for p in (paths.episodes_table, paths.objects_table)},
+    )
+    shards = _shards(episodes, objects, params.shard_episodes)
+    work = functools.partial(render_shard, task_name=ctx.task, params=params, physics=ctx.params.simulate.physics,
+                             seed=seed, provenance=provenance)
+    summaries: dict[int, pa.Table] = {}
+    with staged_dir(out_dir) as out:
+        for shard, (frames, mcap, summary) in run_shards(work, shards, ctx.runner, f"render {ctx.task}", ctx.console):
+            write_bytes_atomic(out / f"frames-{shard.index:05d}.parquet", frames)
+            write_bytes_atomic(out / f"frames-{shard.index:05d}.mcap", mcap)
+            summaries[shard.index] = summary
+    return summarise(summaries, len(episodes), len(shards), out_dir)
+
+
+def summarise(tables: dict[int, pa.Table], n_episodes: int, n_shards: int, out_dir) -> dict[str, Any]:
+    """The readable summary of a render run."""
+    summary = pa.concat_tables([tables[i] for i in sorted(tables)]) if tables else None
+    flags = Counter(summary.column("flag").to_pylist()) if summary is not None else Counter()
+    ok = summary.filter(pc.equal(summary.column("flag"), FLAG_OK)) if summary is not None else None
+    frames = sum(flags.values())
+
+    def mean(column: str) -> float:
+        values = ok.column(column).drop_null() if ok is not None else pa.array([], pa.float64())
+        return round(float(pc.mean(values).as_py()), 4) if len(values) else 0.0
+
+    off = ok.filter(pc.greater(ok.column("plane_error_deg"), 2.0)).num_rows if ok is not None else 0
+    return {
+        "frames": frames,
+        "episodes not rendered (status not ok)": n_episodes - frames,
+        **{f"flagged {flag}": flags.get(flag, 0) for flag in FLAGS if flag != FLAG_OK},
+        "valid-pixel share (ok frames)": mean("valid_share"),
+        "plane-removed share (ok frames)": mean("plane_removed_share"),
+        "plane fits > 2 deg off the ground": off,
+        "shards": n_shards,
+        "written to": str(out_dir),
+    }
+
+
+STAGES.add(STAGE, Stage(STAGE, "synthetic Kinect depth frames of every episode's final scene", run))

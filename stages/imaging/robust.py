@@ -1,0 +1,46 @@
+"""Stages ``render_robust`` and ``preprocess_robust``: the second synthetic test set.
+
+The validation episodes of the training split (``train.validation_share``,
+``train.split_seed``), rendered again from other viewpoints with other sensor noise
+(``render.seed`` replaced by ``evaluate.robust_seed``) and preprocessed alike, into
+``datasets/<task>/depth_robust/`` and ``datasets/<task>/preprocessed_robust/``. The
+``evaluate`` stage scores the model on it: a first check of robustness to viewpoint and
+noise, on episodes the model never trained on.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from pipeline.artefacts import read_parquet
+from pipeline.errors import ConfigError
+from pipeline.stage import STAGES, Stage, StageContext
+from stages.learning.evaluate import ROBUST
+from stages.models.split import validation_mask
+from stages.imaging.preprocess import preprocess_from
+from stages.imaging.render import render_into
+from stages.tasks import TASKS
+
+DEPTH_ROBUST = "depth_robust"
+
+
+def run_render(ctx: StageContext) -> dict[str, Any]:
+    seed = ctx.params.evaluate.robust_seed
+    if seed == ctx.params.render.seed:
+        raise ConfigError(f"evaluate.robust_seed = {seed} equals render.seed; the second test set needs other seeds")
+    task = TASKS.get(ctx.task)
+    episodes = read_parquet(ctx.paths.episodes_table, task.episode_schema).column("episode").to_numpy()
+    train = ctx.params.train
+    keep = episodes[validation_mask(episodes, train.validation_share, train.split_seed)]
+    params = ctx.params.render.model_copy(update={"seed": seed})
+    return render_into(ctx, params, ctx.paths.dataset / DEPTH_ROBUST, keep_episodes=set(np.asarray(keep).tolist()))
+
+
+def run_preprocess(ctx: StageContext) -> dict[str, Any]:
+    return preprocess_from(ctx, ctx.paths.dataset / DEPTH_ROBUST, ctx.paths.dataset / ROBUST)
+
+
+STAGES.add("render_robust", Stage("render_robust", "the validation episodes from other views with other noise", run_render))
+STAGES.add("preprocess_robust", Stage("preprocess_robust", "network inputs of the second synthetic test set", run_preprocess))

@@ -1,0 +1,1 @@
+"""Learning stages: train, score and ensemble the outcome models."""

@@ -1,0 +1,156 @@
+"""Stage ``evaluate``: score a trained model; write DVC metrics, a confusion plot and a model card.
+
+Scores the validation split the model was trained beside (the same split rule and seed)
+and, when present, the second synthetic test set ``datasets/<task>/preprocessed_robust/``
+rendered with other seeds for the camera pose and the sensor noise, a first check of
+robustness to viewpoint and noise. Writes ``models/<task>/metrics.json`` (DVC metrics),
+``models/<task>/confusion.csv`` (DVC confusion plot) and ``models/<task>/MODEL_CARD.md``;
+with ``--variant NAME``, the same files of ``models/<task>/variants/<NAME>/`` (or, for an
+ensemble of ``train.ensembles``, ``models/<task>/ensembles/<NAME>/``).
+
+Classifiers: top-1 and balanced accuracy, per-mode precision, recall, F1. Segmenters:
+presence/absence accuracy (SPEC A7), mean IoU, pixel accuracy and per-class pixel scores.
+Both: inference milliseconds per image on one CPU core (batch 1, median of 50 runs).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from typing import Any
+
+import numpy as np
+from pydantic import Field
+
+from pipeline.artefacts import atomic_path
+from pipeline.params import Section
+from pipeline.stage import STAGES, Stage, StageContext
+from schemas.depth import CLASS_FIRST_MODE
+from stages.config import SECTIONS
+
+STAGE = "evaluate"
+ROBUST = "preprocessed_robust"
+
+
+class EvaluateParams(Section):
+    """``evaluate``: how presence is judged and how inference is timed."""
+
+    presence_min_pixels: int = Field(20, ge=1, le=100_000, description="pixels a predicted mode needs to count as present")
+    timing_runs: int = Field(50, ge=5, le=10_000, description="timed single-image inferences (median reported)")
+    robust_seed: int = Field(1, ge=0, le=2**31 - 1, description="render.seed of the second synthetic test set")
+
+
+SECTIONS.add(STAGE, EvaluateParams)
+
+
+def inference_ms(model, example, runs: int) -> float:
+    """Median milliseconds of one single-image forward pass on one CPU thread."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        x = example[None].float()
+        times = []
+        with torch.inference_mode():
+            for i in range(runs + 5):
+                started = time.perf_counter()
+                model(x)
+                if i >= 5:  # the first calls allocate and pick kernels
+                    times.append(time.perf_counter() - started)
+        return round(float(np.median(times)) * 1e3, 3)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def score(model, meta: dict, data, params: EvaluateParams) -> dict:
+    from stages.models.metrics import classification_scores, segmentation_scores
+    from stages.models.trainer import predict_logits
+
+    pred = predict_logits(model, data.x, 64, "cpu").argmax(1).numpy()
+    truth = data.y.numpy()
+    if meta["kind"] == "classifier":
+        return classification_scores(truth, pred, meta["classes"])
+    scores = segmentation_scores(truth, pred, meta["classes"], CLASS_FIRST_MODE, params.presence_min_pixels)
+    valid = truth != 255
+    scores["pixels"] = classification_scores(truth[valid], pred[valid], meta["classes"])
+    return scores
+
+
+def _members(members: list[dict]) -> str:
+    """``name (model), ...`` of an ensemble's members."""
+    return ", ".join(f"{m['name']} ({m['model']})" for m in members)
+
+
+def _card(task: str, meta: dict, metrics: dict) -> str:
+    val, robust = metrics["validation"], metrics.get("robust")
+    headline = ("top-1 accuracy", "top1_accuracy") if meta["kind"] == "classifier" else ("presence/absence accuracy", "presence_accuracy")
+    variant = f" (variant {meta['variant']})" if meta.get("variant") else ""
+    lines = [
+        f"# Model card: {meta['model_name']} for {task}{variant}", "",
+        f"- kind: {meta['kind']}; classes: {', '.join(meta['classes'])}",
+        f"- input: {', '.join(meta['input_spec']['channels'])} at {meta['input_spec']['height']}x{meta['input_spec']['width']} px,"
+        f" {meta['input_spec']['normalisation']}",
+        f"- data: {', '.join(f'{k} (sha256 {v[:12]})' for k, v in meta['data'].items())}",
+        f"- images: {meta['images']['train']} train, {meta['images']['validation']} validation (by episode)",
+        f"- params hash: {meta['params_hash']}; code {meta['package_version']} at {meta['git_revision']}",
+        (f"- the mean probabilities of {_members(meta['ensemble'])}" if meta.get("ensemble")
+         else f"- best epoch {meta['best_epoch']}, training {meta['train_images_per_s']} images/s"),
+        "", "## Scores", "",
+        f"- validation {headline[0]}: {val[headline[1]]:.4f} ({val['images']} images)",
+    ]
+    if robust:
+        lines.append(f"- second test set (other camera and noise seeds) {headline[0]}: {robust[headline[1]]:.4f} ({robust['images']} images)")
+    lines.append(f"- inference: {metrics['inference_ms_per_image_1_core']} ms per image on one CPU core")
+    lines += ["", "Synthetic data only: scores on real sensor frames will be lower (the thesis: 60-67 %)."]
+    return "\n".join(lines) + "\n"
+
+
+def run(ctx: StageContext) -> dict[str, Any]:
+    from stages.models.checkpoint import load_checkpoint
+    from stages.models.data import PreprocessedDataset
+    from stages.models.split import validation_mask
+    from stages.learning.train import PREPROCESSED, scored_model_dir
+
+    out = scored_model_dir(ctx)
+    model, meta = load_checkpoint(out / "model.pt")
+    target = "image" if meta["kind"] == "classifier" else "pixels"
+    channels = tuple(meta["input_spec"]["channels"])
+    share, split_seed = meta["params"]["validation_share"], meta["params"]["split_seed"]
+    data = PreprocessedDataset(ctx.paths.dataset / PREPROCESSED, target=target, channels=channels,
+                               keep_episodes=lambda episodes: validation_mask(episodes, share, split_seed))
+    metrics: dict[str, Any] = {"task": ctx.task, "model": meta["model_name"], "kind": meta["kind"],
+                               **({"variant": ctx.variant} if ctx.variant else {}),
+                               "input_channels": list(channels),
+                               "validation": score(model, meta, data, ctx.params.evaluate)}
+    robust_dir = ctx.paths.dataset / ROBUST
+    if robust_dir.exists():
+        robust = PreprocessedDataset(robust_dir, target=target, channels=channels)
+        metrics["robust"] = score(model, meta, robust, ctx.params.evaluate)
+    metrics["inference_ms_per_image_1_core"] = inference_ms(model, data.x[0], ctx.params.evaluate.timing_runs)
+    metrics["train_images_per_s"] = meta["train_images_per_s"]
+    with atomic_path(out / "metrics.json") as tmp:
+        tmp.write_text(json.dumps(metrics, indent=2))
+    confusion = metrics["validation"]["confusion"] if meta["kind"] == "classifier" else metrics["validation"]["pixels"]["confusion"]
+    with atomic_path(out / "confusion.csv") as tmp, open(tmp, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["actual", "predicted", "count"])
+        for i, row in enumerate(confusion):
+            for j, n in enumerate(row):
+                writer.writerow([meta["classes"][i], meta["classes"][j], n])
+    with atomic_path(out / "MODEL_CARD.md") as tmp:
+        tmp.write_text(_card(ctx.task, meta, metrics))
+    key = "top1_accuracy" if meta["kind"] == "classifier" else "presence_accuracy"
+    summary = {"model": meta["model_name"], f"validation {key}": round(metrics["validation"][key], 4)}
+    if "robust" in metrics:
+        summary[f"second test set {key}"] = round(metrics["robust"][key], 4)
+    if meta["kind"] == "segmenter":
+        summary["validation mean IoU"] = round(metrics["validation"]["mean_iou"], 4)
+    summary["inference ms/image, 1 core"] = metrics["inference_ms_per_image_1_core"]
+    summary["written to"] = str(out / "metrics.json")
+    return summary
+
+
+STAGES.add(STAGE, Stage(STAGE, "score a trained model or variant: DVC metrics, confusion plot, model card", run,
+                        takes_variant=True))

@@ -1,0 +1,321 @@
+"""Stage ``train``: fit the task's outcome model on its preprocessed images.
+
+Inputs: ``datasets/<task>/preprocessed/`` (network inputs and targets, schema
+``depth.preprocessed``). Outputs: ``models/<task>/model.pt`` (a checkpoint loadable with
+``torch.load(..., weights_only=True)``) and ``models/<task>/history.csv`` (a DVC plot).
+The model is ``train.models.<task>`` from the registry (``outcome list``); a classifier
+learns the judged object's mode, a segmenter the per-pixel class map. The split is 95 % /
+5 % by episode, stable as the dataset grows (:mod:`stages.models.split`).
+
+A *model variant* (``train.variants``) is another model of a task, trained on the same
+images and split and scored the same way, with its own architecture, input channels or
+builder arguments: ``--variant NAME`` writes it to ``models/<task>/variants/<NAME>/``.
+
+``train.aux_features.<task>`` names outcome features (``datasets/<task>/features.parquet``)
+that the task's classifiers also regress while training, a multi-task signal of how far an
+image lies from a mode's border (:mod:`stages.models.auxiliary`).
+
+Recipes: ``outcome run train --task cuboid_placement_single --set train.epochs=5``;
+``outcome run train --task stacking --variant stacking_raw_depth``.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any, Literal
+
+from pydantic import Field, model_validator
+
+from pipeline.artefacts import atomic_path, read_parquet
+from pipeline.errors import ConfigError, StageError
+from pipeline.params import Section, params_hash
+from pipeline.provenance import file_digest
+from pipeline.stage import STAGES, Stage, StageContext
+from stages.config import SECTIONS
+from stages.depth.sobel import SOBEL_INPUT, Channel
+
+if TYPE_CHECKING:  # torch and the models load when the stage runs, not when params are read
+    import numpy as np
+
+    from stages.models.auxiliary import AuxiliaryTargets
+    from stages.models.data import PreprocessedDataset
+
+STAGE = "train"
+PREPROCESSED = "preprocessed"
+
+
+class ModelVariant(Section):
+    """One entry of ``train.variants``: another model of a task."""
+
+    task: str = Field(description="the task whose preprocessed images it learns")
+    model: str = Field(description="registered model name (outcome list)")
+    channels: tuple[Channel, ...] = Field(SOBEL_INPUT, description="input channels, a subset of the task's preprocessed ones")
+    model_kwargs: dict[str, Any] = Field({}, description="keyword arguments of the model builder")
+    epochs: int | None = Field(None, ge=1, le=1000, description="train.epochs for this model (default: train.epochs)")
+    seed: int | None = Field(None, ge=0, description="train.seed for this model (default: train.seed): "
+                                                     "the same model from other initial weights, e.g. for an ensemble")
+
+
+class ModelEnsemble(Section):
+    """One entry of ``train.ensembles``: trained classifiers of a task whose probabilities are averaged."""
+
+    task: str = Field(description="the task whose models it combines")
+    members: tuple[str, ...] = Field(min_length=2, description="the task's own model (its task name) and variants of it")
+
+
+class TrainParams(Section):
+    """``train``: which model each task trains, and how."""
+
+    models: dict[str, str] = Field(
+        {"cuboid_placement": "unet_small", "cuboid_placement_single": "cnn_small",
+         "clutter_placement": "cnn_small", "stacking": "cnn_small"},
+        description="task -> registered model name",
+    )
+    model_kwargs: dict[str, dict[str, Any]] = Field({}, description="task -> keyword arguments of the model builder")
+    channels: tuple[Channel, ...] = Field(SOBEL_INPUT, description="input channels of every task's own model ...")
+    task_channels: dict[str, tuple[Channel, ...]] = Field({}, description="... or, per task, these")
+    variants: dict[str, ModelVariant] = Field({}, description="name -> another model of a task (models/<task>/variants/<name>/)")
+    epochs: int = Field(12, ge=1, le=1000)
+    task_epochs: dict[str, Annotated[int, Field(ge=1, le=1000)]] = Field(
+        {}, description="task -> epochs of its models instead (its variants too, unless they set their own)")
+    batch_size: int = Field(64, ge=1, le=4096)
+    learning_rate: float = Field(2e-3, gt=0.0, le=1.0)
+    weight_decay: float = Field(1e-4, ge=0.0, le=1.0)
+    patience: int = Field(5, ge=1, le=1000, description="epochs without a better validation loss before stopping")
+    validation_share: float = Field(0.05, gt=0.0, lt=1.0, description="share of episodes held out (SPEC A7: 5 %)")
+    split_seed: int = Field(0, ge=0)
+    seed: int = Field(0, ge=0, description="seed of initialisation, shuffling and augmentation")
+    device: Literal["auto", "cpu", "cuda"] = "auto"
+    threads: int = Field(0, ge=0, le=256, description="torch CPU threads (0: one per core)")
+    class_weighting: Literal["none", "sqrt_balanced"] = "sqrt_balanced"
+    flip_augment: bool = True
+    precision: Literal["auto", "fp32", "bf16"] = Field(
+        "auto", description="training forward pass: auto = bf16 autocast where the device has native bf16, else fp32")
+    compile: bool | Literal["auto"] = Field(
+        "auto", description="torch.compile the training steps: auto = models registered as faster compiled, on a CPU "
+                            "with a C++ compiler (the first epoch pays 10 to 30 s to compile, once per input shape)")
+    bn_recalibration_images: int = Field(
+        512, ge=1, le=1_000_000, description="training images whose batch-norm statistics are recomputed before each "
+                                             "validation (stages/models/trainer.py: recalibrate_batch_norm)")
+    channels_last: bool | Literal["auto"] = Field(
+        "auto", description="train in NHWC memory layout, the same arithmetic: auto = the models registered as faster "
+                            "so (unet_small: 25 % more images/s on 2 cores), in fp32 on a CPU (slower under bf16)")
+    aux_features: dict[str, tuple[str, ...]] = Field(
+        {}, description="task -> outcome features its classifiers also regress while training (stages/models/auxiliary.py)")
+    aux_weight: float = Field(1.0, ge=0.0, le=100.0, description="weight of that regression loss beside the cross-entropy")
+    ensembles: dict[str, ModelEnsemble] = Field(
+        {}, description="name -> trained classifiers of a task averaged into one (stages/learning/ensemble.py: models/<task>/ensembles/<name>/)")
+
+    @model_validator(mode="after")
+    def _ensemble_members(self) -> "TrainParams":
+        for name, ensemble in self.ensembles.items():
+            if name in self.variants:
+                raise ValueError(f"ensembles.{name}: the name is a variant's too; give the ensemble another")
+            for member in ensemble.members:
+                variant = self.variants.get(member)
+                if member != ensemble.task and (variant is None or variant.task != ensemble.task):
+                    raise ValueError(f"ensembles.{name}.members: {member!r} is neither {ensemble.task!r} (the task's own "
+                                     f"model) nor a variant of it in train.variants")
+            if len(set(ensemble.members)) != len(ensemble.members):
+                raise ValueError(f"ensembles.{name}.members: {list(ensemble.members)} names a model twice")
+        return self
+
+
+SECTIONS.add(STAGE, TrainParams)
+
+
+def resolve_device(name: str) -> str:
+    import torch
+
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ConfigError("train.device = 'cuda' but no CUDA device is available; use 'auto' or 'cpu'")
+    return "cuda" if name == "auto" and torch.cuda.is_available() else ("cpu" if name == "auto" else name)
+
+
+def resolve_compile(setting: bool | str, model: str, device: str) -> bool:
+    """Whether ``model``'s training steps go through ``torch.compile`` (``train.compile``).
+
+    Raises:
+        ConfigError: ``train.compile = true`` on a CPU without a C++ compiler, which
+            torch's CPU code generator needs.
+    """
+    from stages.models import MODELS
+
+    has_compiler = any(shutil.which(c) for c in (os.environ.get("CXX", "g++"), "g++", "clang++"))
+    if setting == "auto":
+        return MODELS.get(model).compiles and device == "cpu" and has_compiler
+    if setting and device == "cpu" and not has_compiler:
+        raise ConfigError("train.compile = true: torch.compile on a CPU needs a C++ compiler (g++ or clang++, or $CXX); "
+                          "none is on PATH. Install one (apt-get install g++) or set train.compile=auto")
+    return bool(setting)
+
+
+def resolve_channels_last(setting: bool | str, model: str, precision: str, device: str) -> bool:
+    """Whether ``model`` trains with weights and batches in NHWC memory layout (``train.channels_last``).
+
+    ``auto``: the models registered so (``unet_small``: oneDNN's NHWC kernels train its
+    thin layers 1.25 times faster), in fp32 on a CPU; not under bf16 autocast, where it ran
+    slower so, nor on CUDA, which was not measured. Compiled ``cnn_small`` gained 10 % so,
+    too little to change the weights of its measured defaults for. ``resnet_slim`` is NHWC
+    whatever this says (:mod:`stages.models.resnet`).
+    """
+    from stages.models import MODELS
+
+    if setting == "auto":
+        return MODELS.get(model).channels_last and precision == "fp32" and device == "cpu"
+    return bool(setting)
+
+
+def chosen_model(params: TrainParams, task: str) -> str:
+    from stages.models import MODELS
+
+    if task not in params.models:
+        raise ConfigError(f"train.models has no entry for task {task!r}; set train.models.{task}=MODEL "
+                          f"(models: {', '.join(MODELS.names())})")
+    return trainable(params.models[task], f"train.models.{task}")
+
+
+def trainable(name: str, key: str) -> str:
+    """``name`` if it is a registered model that trains; an assembled one (an ensemble) is a ConfigError."""
+    from stages.models import MODELS
+
+    if MODELS.get(name).assembled:
+        raise ConfigError(f"{key} = {name!r}: that model is assembled from trained models by the ensemble stage "
+                          "(train.ensembles), it cannot be trained")
+    return name
+
+
+@dataclass(frozen=True)
+class ModelRun:
+    """What one train/evaluate run is about: the model, its inputs and where it lives."""
+
+    model: str
+    channels: tuple[str, ...]
+    model_kwargs: dict[str, Any]
+    out_dir: Path
+    variant: str | None = None
+    epochs: int | None = None  # None: train.epochs
+    seed: int | None = None  # None: train.seed
+
+
+def model_run(ctx: StageContext) -> ModelRun:
+    """The task's own model, or the variant ``ctx.variant``; a variant of another task is an error."""
+    params: TrainParams = ctx.params.train
+    if ctx.variant is None:
+        channels = tuple(params.task_channels.get(ctx.task, params.channels))
+        return ModelRun(chosen_model(params, ctx.task), channels, params.model_kwargs.get(ctx.task, {}), ctx.paths.models_dir,
+                        epochs=params.task_epochs.get(ctx.task))
+    variant = params.variants.get(ctx.variant)
+    if variant is None:
+        known = ", ".join(sorted(params.variants)) or "none"
+        hint = f"; {ctx.variant!r} is an ensemble: outcome run ensemble" if ctx.variant in params.ensembles else ""
+        raise ConfigError(f"--variant {ctx.variant!r}: not in train.variants (defined: {known}){hint}")
+    if variant.task != ctx.task:
+        raise ConfigError(f"--variant {ctx.variant!r} is a model of task {variant.task!r}, not {ctx.task!r}")
+    trainable(variant.model, f"train.variants.{ctx.variant}.model")  # an unknown name fails here, naming the registered ones
+    return ModelRun(variant.model, tuple(variant.channels), variant.model_kwargs,
+                    ctx.paths.variant_dir(ctx.variant), ctx.variant, variant.epochs or params.task_epochs.get(ctx.task),
+                    variant.seed)
+
+
+def scored_model_dir(ctx: StageContext) -> Path:
+    """The folder of the model that ``--variant`` names for evaluate: the task's own model, a
+    variant's or an ensemble's (``train.ensembles``)."""
+    ensemble = ctx.params.train.ensembles.get(ctx.variant) if ctx.variant else None
+    if ensemble is None:
+        return model_run(ctx).out_dir
+    if ensemble.task != ctx.task:
+        raise ConfigError(f"--variant {ctx.variant!r} is an ensemble of task {ensemble.task!r}, not {ctx.task!r}")
+    return ctx.paths.ensemble_dir(ctx.variant)
+
+
+def auxiliary_of(ctx: StageContext, data: PreprocessedDataset, train: np.ndarray) -> AuxiliaryTargets | None:
+    """The auxiliary targets of the task's images (``train.aux_features``), or None without any."""
+    from stages.models.auxiliary import auxiliary_targets
+    from stages.tasks import TASKS
+
+    names = tuple(ctx.params.train.aux_features.get(ctx.task, ()))
+    if not names or ctx.params.train.aux_weight == 0:
+        return None
+    path = ctx.paths.features
+    if not path.exists():
+        raise StageError(f"{path}: missing; train.aux_features.{ctx.task} needs the features stage's table")
+    table = read_parquet(path, TASKS.get(ctx.task).features_schema)
+    return auxiliary_targets(table, data.episodes, names, train, str(path.relative_to(ctx.root)))
+
+
+def run(ctx: StageContext) -> dict[str, Any]:
+    import torch
+
+    from stages.models import MODELS, InputSpec, create_model
+    from stages.models.checkpoint import save_checkpoint
+    from stages.models.data import PreprocessedDataset
+    from stages.models.split import validation_mask
+    from stages.models.trainer import TrainConfig, fit, native_bf16
+
+    params: TrainParams = ctx.params.train
+    spec_of_run = model_run(ctx)
+    name = spec_of_run.model
+    kind = MODELS.get(name).kind
+    device = resolve_device(params.device)
+    torch.set_num_threads(params.threads or os.cpu_count() or 1)
+    folder = ctx.paths.dataset / PREPROCESSED
+    data = PreprocessedDataset(folder, target="image" if kind == "classifier" else "pixels", channels=spec_of_run.channels)
+    if len(data) < 2:
+        raise StageError(f"{folder}: {len(data)} usable images; a {kind} needs at least two")
+    val = torch.from_numpy(validation_mask(data.episodes, params.validation_share, params.split_seed))
+    if val.all() or not val.any():
+        raise StageError(f"{folder}: the {params.validation_share:.0%} split leaves one side empty ({len(data)} images)")
+    spec = InputSpec(channels=data.channels, height=data.x.shape[-2], width=data.x.shape[-1])
+    kwargs = spec_of_run.model_kwargs
+    # The initial weights come from torch's global generator, which this torch seeds anew in
+    # every process: seeded here, a rerun gives the same model and train.seed picks another.
+    seed = params.seed if spec_of_run.seed is None else spec_of_run.seed
+    torch.manual_seed(seed)
+    model = create_model(name, num_classes=len(data.classes), input_spec=spec, **kwargs)
+    precision = params.precision if params.precision != "auto" else ("bf16" if native_bf16(device) else "fp32")
+    config = TrainConfig(spec_of_run.epochs or params.epochs, params.batch_size, params.learning_rate, params.weight_decay, params.patience,
+                         seed, device, params.class_weighting, params.flip_augment, precision, params.aux_weight,
+                         resolve_compile(params.compile, name, device), params.bn_recalibration_images,
+                         channels_last=resolve_channels_last(params.channels_last, name, precision, device))
+    aux = auxiliary_of(ctx, data, ~val.numpy()) if kind == "classifier" else None
+    result = fit(model, (data.x[~val], data.y[~val]), (data.x[val], data.y[val]), config, ctx.console,
+                 aux_train=None if aux is None else aux.values[~val])
+    out = spec_of_run.out_dir
+    out.mkdir(parents=True, exist_ok=True)
+    save_checkpoint(
+        out / "model.pt", model.cpu(), data.classes, kwargs,
+        params=params.model_dump(mode="json"), params_hash=params_hash(params), task=ctx.task, variant=spec_of_run.variant,
+        data={str(folder.relative_to(ctx.root)): file_digest(folder)},
+        history=result.history, best_epoch=result.best_epoch, train_images_per_s=round(result.images_per_s, 1),
+        precision=precision, seed=seed, compiled=config.compile, channels_last=config.channels_last,
+        images={"train": int((~val).sum()), "validation": int(val.sum())},
+        # what outcome predict needs to turn a raw depth image into this model's input
+        preprocess={**ctx.params.preprocess.model_dump(mode="json"),  # with this task's own bitmap and crop
+                    "bitmap": ctx.params.preprocess.bitmap_of(ctx.task).model_dump(mode="json")},
+        plane_removal=ctx.params.render.plane_params(ctx.task).model_dump(mode="json"),
+        auxiliary=None if aux is None else {"features": list(aux.names), "mean": list(aux.mean), "scale": list(aux.scale)},
+        intrinsics=ctx.params.render.intrinsics.model_dump(mode="json"),
+    )
+    with atomic_path(out / "history.csv") as tmp, open(tmp, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(result.history[0]))
+        writer.writeheader()
+        writer.writerows(result.history)
+    last = result.history[result.best_epoch - 1]
+    return {
+        "model": f"{name} ({kind})", "classes": ", ".join(data.classes), "device": f"{device}, {precision}" + (", compiled" if config.compile else "")
+                  + (", NHWC" if config.channels_last else ""),
+        "images": f"{int((~val).sum())} train, {int(val.sum())} validation",
+        "best epoch": f"{result.best_epoch} of {len(result.history)}",
+        "auxiliary targets": ", ".join(aux.names) if aux is not None else "none",
+        "validation loss": last["val_loss"], "validation accuracy": last["val_accuracy"],
+        "training images/s": round(result.images_per_s, 1), "written to": str(out / "model.pt"),
+    }
+
+
+STAGES.add(STAGE, Stage(STAGE, "train the task's outcome model or a model variant (registry: outcome list)", run,
+                        takes_variant=True))

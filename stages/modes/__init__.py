@@ -1,0 +1,1 @@
+"""Mode stages: discover failure modes with DBSCAN, key them, and attach corrective actions."""

@@ -1,0 +1,1 @@
+"""Pile stages: the extraction effort of every object of a pile, from simulation and from perception."""

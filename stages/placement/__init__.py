@@ -1,0 +1,1 @@
+"""Placement stages: simulate perturbed task executions, then judge every placement."""

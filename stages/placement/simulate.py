@@ -1,0 +1,103 @@
+"""Stage ``simulate``: perturbed task executions in MuJoCo, sharded over dask.
+
+Writes ``datasets/<task>/episodes/``: ``shard-NNNNN.mcap`` (trajectories in Foxglove's
+schemas), ``episodes.parquet`` (seed, every sampled parameter, status, settle time) and
+``objects.parquet`` (sizes, drop pose, final pose, speed and contacts at rest).
+
+Recipes::
+
+    outcome run simulate --task cuboid_placement                       # params.yaml as is
+    outcome run simulate --task cuboid_placement --set tasks.cuboid_placement.episodes=200 --workers 2
+    DASK_SCHEDULER_ADDRESS=tcp://10.0.0.5:8786 outcome run simulate --task cuboid_placement
+"""
+
+from __future__ import annotations
+
+import functools
+from collections import Counter
+from typing import Any
+
+import pyarrow as pa
+
+from pipeline.artefacts import staged_dir, write_parquet
+from pipeline.errors import StageError
+from pipeline.mcap_io import write_bytes_atomic
+from pipeline.params import Section, params_hash
+from pipeline.provenance import Provenance
+from pipeline.runner import Shard, episode_rng, episode_seed, make_shards, run_shards
+from pipeline.stage import STAGES, Stage, StageContext
+from stages.config import SimulateParams, task_params
+from stages.tasks import TASKS
+from stages.placement.trajectory_mcap import trajectory_shard
+
+STAGE = "simulate"
+
+
+def simulate_shard(
+    shard: Shard, task_name: str, task_params_: Section, sim: SimulateParams, provenance: Provenance
+) -> tuple[pa.Table, pa.Table, bytes]:
+    """Simulate one shard: its episode and object tables and its MCAP bytes.
+
+    Runs on a dask worker: everything it needs comes in as arguments (no files read).
+    """
+    task = TASKS.get(task_name)
+    results, episode_rows, object_rows = [], [], []
+    for episode in shard.episodes:
+        rng = episode_rng(sim.seed, task_name, episode)
+        result = task.simulate_episode(task_params_, sim.physics, episode, rng)
+        state = episode_seed(sim.seed, task_name, episode).generate_state(1, dtype="uint64")[0]
+        result.episode.update(seed=sim.seed, episode_seed=int(state >> 1))
+        results.append(result)
+        episode_rows.append(result.episode)
+        object_rows.extend(result.objects)
+    mcap = trajectory_shard(results, task.trajectory_profile, provenance)
+    episodes = pa.Table.from_pylist(episode_rows).select(task.episode_schema.column_names())
+    objects = pa.Table.from_pylist(object_rows, schema=None) if object_rows else task.object_schema.arrow().empty_table()
+    return episodes.cast(task.episode_schema.arrow()), objects.select(task.object_schema.column_names()).cast(
+        task.object_schema.arrow()
+    ), mcap
+
+
+def run(ctx: StageContext) -> dict[str, Any]:
+    task = TASKS.get(ctx.task)
+    sim: SimulateParams = ctx.params.simulate
+    tparams = task_params(ctx.params, ctx.task)
+    paths = ctx.paths
+    provenance = Provenance(
+        schema="", schema_version=0, stage=STAGE, params_hash=params_hash(sim.content_fields(), tparams)
+    )
+    if task.preflight is not None:
+        task.preflight(tparams)
+    shards = make_shards(tparams.episodes, sim.shard_episodes)
+    work = functools.partial(
+        simulate_shard, task_name=ctx.task, task_params_=tparams, sim=sim, provenance=provenance
+    )
+    episodes: dict[int, pa.Table] = {}
+    objects: dict[int, pa.Table] = {}
+    with staged_dir(paths.episodes_dir) as out:
+        for shard, (shard_episodes, shard_objects, mcap) in run_shards(
+            work, shards, ctx.runner, f"simulate {ctx.task}", ctx.console
+        ):
+            write_bytes_atomic(out / paths.shard(shard.index).name, mcap)
+            episodes[shard.index], objects[shard.index] = shard_episodes, shard_objects
+        episode_table = pa.concat_tables([episodes[i] for i in sorted(episodes)])
+        object_table = pa.concat_tables([objects[i] for i in sorted(objects)])
+        statuses = Counter(episode_table.column("status").to_pylist())
+        not_ok = sum(n for status, n in statuses.items() if status != "ok")
+        if not_ok > sim.max_failure_share * len(episode_table):
+            raise StageError(
+                f"{not_ok} of {len(episode_table)} episodes did not end 'ok' ({dict(statuses)}), above "
+                f"simulate.max_failure_share = {sim.max_failure_share}; check tasks.{ctx.task} and simulate.physics"
+            )
+        write_parquet(out / paths.episodes_table.name, episode_table, task.episode_schema, provenance)
+        write_parquet(out / paths.objects_table.name, object_table, task.object_schema, provenance)
+    return {
+        "episodes": len(episode_table),
+        "objects": len(object_table),
+        **{f"status {status}": n for status, n in sorted(statuses.items())},
+        "shards": len(shards),
+        "written to": str(paths.episodes_dir),
+    }
+
+
+STAGES.add(STAGE, Stage(STAGE, "simulate perturbed episodes of a task in MuJoCo", run))

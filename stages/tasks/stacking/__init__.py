@@ -1,0 +1,1 @@
+"""Stacking (SPEC A3): one more YCB box released onto a settled stack."""

@@ -1,0 +1,179 @@
+"""The stacking task's parameters and scenes (SPEC A3): what is sampled per episode, and
+how a stack is laid out before it settles (:mod:`stages.tasks.stacking.task` simulates it).
+
+The sampling order and ranges are described in :mod:`stages.tasks.stacking.task`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydantic import Field, field_validator
+
+from pipeline.params import FloatRange, IntRange, Section
+from stages.tasks.physics import SLEEP_TOLERANCE_DOC
+from stages.tasks.stacking.geometry import FACES, box_rotation, face_half, rest_axis_of, rot_z
+from stages.tasks.stacking.models import CONTACT_SOLIMP, stacking_assets
+from stages.tasks.ycb import ASSETS_DIR_DOC, DEFAULT_ASSETS_DIR, YcbAsset
+
+# The YCB objects with six flat faces (SOURCES.md section 3), in the thesis's spirit of
+# "varied YCB box-like objects".
+BOX_TYPES = (
+    "003_cracker_box", "004_sugar_box", "008_pudding_box", "009_gelatin_box", "036_wood_block", "061_foam_brick",
+)
+
+
+class StackingParams(Section):
+    """``tasks.stacking`` in ``params.yaml`` (metres, radians, seconds)."""
+
+    episodes: int = Field(5_000, ge=1, le=10_000_000, description="episodes to simulate")
+    assets_dir: str = Field(DEFAULT_ASSETS_DIR, min_length=1, description=ASSETS_DIR_DOC)
+    stack_box_types: tuple[str, ...] = BOX_TYPES
+    placed_box_types: tuple[str, ...] = BOX_TYPES
+    n_stack: IntRange(1, 8) = (1, 4)
+    face_weights: tuple[float, float, float] = Field(
+        (0.6, 0.3, 0.1), description="probabilities of standing on the largest, middle and smallest face"
+    )
+    min_stance_ratio: float = Field(
+        0.45, ge=0.0, le=10.0,
+        description="a stack member stands on a side or end face only if that face's shorter side is at least "
+                    "this times the member's height; otherwise flat (a narrow edge topples under the boxes above)",
+    )
+    ground_half_extent_m: float = Field(1.0, ge=0.0, le=5.0, description="stack base x, y ~ U[-e, e]")
+    member_offset_fraction: FloatRange(-1.0, 1.0) = (-0.3, 0.3)
+    member_yaw_rad: FloatRange(-math.pi, math.pi) = (-0.4, 0.4)
+    release_offset_fraction: FloatRange(-5.0, 5.0) = (-1.2, 1.2)
+    release_yaw_rad: FloatRange(-math.pi, math.pi) = (-0.5, 0.5)
+    release_tilt_rad: FloatRange(-math.pi / 2, math.pi / 2) = (-0.3, 0.3)
+    release_clearance_m: FloatRange(0.0, 1.0) = (0.005, 0.05)
+    release_down_speed_m_s: FloatRange(0.0, 5.0) = (0.0, 0.3)
+    release_side_speed_m_s: FloatRange(0.0, 5.0) = (0.0, 0.3)
+    stack_settle_s: float = Field(2.0, gt=0.0, le=10.0, description="longest settle of the stack before the release")
+    stack_collapse_m: float = Field(
+        0.01, gt=0.0, le=1.0, description="a member moving more while the stack settles: status stack_collapsed"
+    )
+    workspace_m: float = Field(0.6, gt=0.0, le=10.0, description="side of the virtual workspace (container_* columns)")
+    contact_solimp: tuple[float, float, float] = Field(
+        CONTACT_SOLIMP, description="MuJoCo solimp (d0, dwidth, width in m) of every geom; see CONTACT_SOLIMP"
+    )
+    # Off by default, as for clutter_placement (stages.tasks.physics, "island sleeping").
+    sleep_tolerance_m_s: float = Field(0.0, ge=0.0, le=0.1, description=SLEEP_TOLERANCE_DOC)
+
+    @field_validator("stack_box_types", "placed_box_types")
+    @classmethod
+    def _known_boxes(cls, value: tuple[str, ...]) -> tuple[str, ...]:
+        unknown = [v for v in value if v not in BOX_TYPES]
+        if not value or unknown:
+            raise ValueError(f"expected a non-empty list of YCB boxes among {list(BOX_TYPES)}, unknown {unknown}")
+        return value
+
+    @field_validator("contact_solimp")
+    @classmethod
+    def _solimp(cls, value: tuple[float, float, float]) -> tuple[float, float, float]:
+        d0, d_width, width = value
+        if not (0.0 < d0 < 1.0 and 0.0 < d_width < 1.0 and 0.0 < width <= 0.1):
+            raise ValueError("expected (d0, dwidth, width_m) with 0 < d0, dwidth < 1 and 0 < width_m <= 0.1")
+        return value
+
+    @field_validator("face_weights")
+    @classmethod
+    def _weights(cls, value: tuple[float, float, float]) -> tuple[float, float, float]:
+        if min(value) < 0 or sum(value) <= 0:
+            raise ValueError("expected three non-negative weights (flat, side, upright) with a positive sum")
+        return value
+
+
+# --- scenes ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class StackScene:
+    """One episode's explicit values (metres, radians, world axes), sampled or written by hand.
+
+    Attributes:
+        assets: the stack members bottom-up, then the placed box.
+        rest_axes: per box, the box axis pointing up in its nominal pose.
+        base_xy, base_yaw_rad: the bottom member's centre and yaw.
+        offsets_m: (n_stack, 2) each member's centre offset from its support's centre along the
+            support's yaw direction and 90 degrees left of it (row 0, the base: zeros).
+        yaw_steps_rad: (n_stack,) each member's yaw minus its support's (entry 0: 0).
+        release_offset_m: the placed box's centre offset from the top member's settled centre,
+            along the top member's yaw axes.
+        release_yaw_rad: the placed box's yaw minus the top member's.
+        release_roll_rad, release_pitch_rad: tilts about world x, then world y.
+        release_clearance_m: gap between its lowest corner and the stack's highest point.
+        release_velocity_m_s: its linear velocity at release (world frame).
+    """
+
+    assets: tuple[YcbAsset, ...]
+    rest_axes: tuple[int, ...]
+    base_xy: tuple[float, float]
+    base_yaw_rad: float
+    offsets_m: np.ndarray
+    yaw_steps_rad: np.ndarray
+    release_offset_m: tuple[float, float]
+    release_yaw_rad: float
+    release_roll_rad: float
+    release_pitch_rad: float
+    release_clearance_m: float
+    release_velocity_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @property
+    def n_stack(self) -> int:
+        return len(self.assets) - 1
+
+    def yaws(self) -> np.ndarray:
+        """Nominal world yaw of every stack member (rad)."""
+        return self.base_yaw_rad + np.cumsum(self.yaw_steps_rad)
+
+
+def sample_scene(p: StackingParams, rng: np.random.Generator) -> StackScene:
+    """Draw one scene from ``rng`` in the fixed order of the module docstring."""
+    assets = stacking_assets(p)
+    n = int(rng.integers(p.n_stack[0], p.n_stack[1] + 1))
+    names = [p.stack_box_types[i] for i in rng.integers(0, len(p.stack_box_types), size=n)]
+    names.append(p.placed_box_types[int(rng.integers(0, len(p.placed_box_types)))])
+    weights = np.asarray(p.face_weights) / sum(p.face_weights)
+    faces = [FACES[i] for i in rng.choice(3, size=n + 1, p=weights)]
+    chosen = tuple(assets[name] for name in names)
+    rest_axes = tuple(rest_axis_of(a, face, p.min_stance_ratio if k < n else 0.0)
+                      for k, (a, face) in enumerate(zip(chosen, faces)))
+    e = p.ground_half_extent_m
+    base_xy = tuple(float(v) for v in rng.uniform(-e, e, size=2))
+    base_yaw = float(rng.uniform(-math.pi, math.pi))
+    fractions = rng.uniform(*p.member_offset_fraction, size=(n - 1, 2))
+    steps = rng.uniform(*p.member_yaw_rad, size=n - 1)
+    release_fraction = rng.uniform(*p.release_offset_fraction, size=2)
+    release_yaw, roll, pitch = rng.uniform(*p.release_yaw_rad), *rng.uniform(*p.release_tilt_rad, size=2)
+    clearance = rng.uniform(*p.release_clearance_m)
+    down, side = rng.uniform(*p.release_down_speed_m_s), rng.uniform(*p.release_side_speed_m_s)
+    heading = rng.uniform(-math.pi, math.pi)
+    # Offsets are fractions of the supporting face, so one range suits every box size.
+    supports = np.array([face_half(a, r) for a, r in zip(chosen[:n], rest_axes[:n])])
+    offsets = np.concatenate([np.zeros((1, 2)), fractions * supports[:-1]])
+    release = release_fraction * supports[-1]
+    return StackScene(chosen, rest_axes, base_xy, base_yaw, offsets, np.concatenate([[0.0], steps]),
+                      (float(release[0]), float(release[1])), float(release_yaw), float(roll), float(pitch),
+                      float(clearance), (side * math.cos(heading), side * math.sin(heading), -down))
+
+
+def nominal_stack(scene: StackScene) -> tuple[np.ndarray, np.ndarray]:
+    """Box centres (n_stack, 3) and box-to-world rotations (n_stack, 3, 3) of the stack as built.
+
+    Each member's bottom face lies exactly on its support's top face.
+    """
+    n = scene.n_stack
+    yaws = scene.yaws()
+    centres, rotations = np.zeros((n, 3)), np.zeros((n, 3, 3))
+    for k in range(n):
+        rotations[k] = box_rotation(yaws[k], scene.rest_axes[k])
+        up = scene.assets[k].box_half_extents_m[scene.rest_axes[k]]
+        if k == 0:
+            centres[k] = (*scene.base_xy, up)
+            continue
+        down = scene.assets[k - 1].box_half_extents_m[scene.rest_axes[k - 1]]
+        shift = rot_z(yaws[k - 1])[:, :2] @ scene.offsets_m[k]
+        centres[k] = centres[k - 1] + shift + (0.0, 0.0, down + up)
+    return centres, rotations
