@@ -75,11 +75,25 @@ def export(revision: str, dest: Path) -> None:
     subprocess.run(["git", "init", "-q"], cwd=dest, check=True)
 
 
+def outcome_shim(root: Path) -> Path:
+    """A folder holding an ``outcome`` command that runs ``root``'s own entry point (its pyproject.toml)."""
+    import tomllib
+
+    entry = tomllib.loads((root / "pyproject.toml").read_text())["project"]["scripts"]["outcome"]
+    module, function = entry.split(":")
+    folder = root / ".compare-bin"
+    folder.mkdir(exist_ok=True)
+    shim = folder / "outcome"
+    shim.write_text(f"#!{sys.executable}\nimport sys\nfrom {module} import {function}\nsys.exit({function}())\n")
+    shim.chmod(0o755)
+    return folder
+
+
 def repro(root: Path) -> subprocess.CompletedProcess:
-    """The tiny ``dvc repro`` in ``root``, with ``root``'s own code."""
+    """The tiny ``dvc repro`` in ``root``, with ``root``'s own code and ``outcome`` command."""
     bin_dir = Path(sys.executable).parent
-    env = {**os.environ, "PATH": f"{bin_dir}{os.pathsep}{os.environ['PATH']}", "DVC_NO_ANALYTICS": "1",
-           "OUTCOME_WORKERS": "0", "PYTHONPATH": str(root)}
+    path = os.pathsep.join([str(outcome_shim(root)), str(bin_dir), os.environ["PATH"]])
+    env = {**os.environ, "PATH": path, "DVC_NO_ANALYTICS": "1", "OUTCOME_WORKERS": "0", "PYTHONPATH": str(root)}
     subprocess.run([sys.executable, "-c", TINY], cwd=root, env=env, check=True)
     return subprocess.run([str(bin_dir / "dvc"), "repro"], cwd=root, env=env, capture_output=True, text=True)
 
