@@ -20,6 +20,7 @@ $(STAMP): pyproject.toml scripts/install-system-deps.sh scripts/install-python-d
 install: $(STAMP)
 
 repro: install
+	$(BIN)/outcome dvc-yaml --check
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc repro
 	@echo
 	@echo "Results:"

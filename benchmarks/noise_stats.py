@@ -85,7 +85,8 @@ def main(argv: list[str] | None = None) -> int:
     import cv2
 
     from stages.depth.camera import Intrinsics
-    from stages.depth.kinect import KinectParams, depth_step_m, nguyen_sigma_z, simulate_kinect
+    from stages.depth.kinect import depth_step_m, nguyen_sigma_z, simulate_kinect
+    from stages.depth.kinect_params import KinectParams
     from stages.depth.patch_stats import fit_patches, median_sigma_by_depth, quantisation_step
     from stages.depth.planes import PlaneRemovalParams, remove_ground_plane
 

@@ -50,7 +50,7 @@ def _breakdown(root: Path, frames: int) -> dict[str, float]:
     import pyarrow.parquet as pq
 
     from pipeline.runner import episode_rng
-    from stages.config import load_project_params
+    from stages.catalogue import load_project_params
     from stages.depth.kinect import simulate_kinect
     from stages.depth.planes import remove_ground_plane
     from stages.depth.raycast import raycast

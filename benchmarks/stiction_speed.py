@@ -40,8 +40,9 @@ def main() -> None:
     from distributed import Client
 
     from cli.main import main as outcome
+    from pipeline.paths import TaskPaths
     from pipeline.runner import local_cluster
-    from stages.piles.stiction import stiction_path, summarise
+    from stages.piles.stiction import summarise
 
     params = yaml.safe_load((REPO / "params.yaml").read_text())
     if args.piles is not None:
@@ -62,7 +63,7 @@ def main() -> None:
                         "--scheduler", cluster.scheduler_address]):
                 raise SystemExit("stiction failed")
         seconds = time.perf_counter() - started
-        table = pq.read_table(stiction_path(root, "piles"))
+        table = pq.read_table(TaskPaths(root, "piles").stiction_table)
         simulated = pq.read_table(root / "datasets" / "piles" / "episodes" / "episodes.parquet").num_rows
         if args.keep is not None:
             args.keep.parent.mkdir(parents=True, exist_ok=True)

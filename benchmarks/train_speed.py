@@ -56,9 +56,9 @@ def main() -> None:
     from rich.console import Console
 
     from stages.learning.evaluate import inference_ms
-    from stages.models import MODELS, InputSpec, create_model
-    from stages.models.trainer import TrainConfig, fit, native_bf16
     from stages.learning.train import resolve_compile
+    from stages.models.trainer import TrainConfig, fit, native_bf16
+    from stages.models.zoo import MODELS, InputSpec, create_model
 
     torch.set_num_threads(args.threads)
     precision = args.precision if args.precision != "auto" else ("bf16" if native_bf16("cpu") else "fp32")

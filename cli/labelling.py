@@ -1,4 +1,4 @@
-"""The labeller's commands: ``outcome modes``, ``outcome label`` and ``outcome report``."""
+"""The labeller's commands ``outcome modes`` and ``outcome label`` (``outcome report``: :mod:`cli.report`)."""
 
 from __future__ import annotations
 
@@ -48,16 +48,3 @@ def label_command(root: Path, task: str, key: str, action: str, console: Console
     keys = mode_keys(read_catalogue(paths.modes_dir / "modes.json"))
     set_label(paths.labels, keys, key, action)
     console.print(f"{paths.labels}: {key} -> {action.strip()}")
-
-
-def report_command(root: Path, task: str, out: Path | None, examples: int, console: Console) -> Path:
-    """Write the labeller's HTML report; returns its path."""
-    from stages.config import load_project_params
-    from cli.report import write_report
-
-    TASKS.get(task)
-    params = load_project_params(root / "params.yaml")
-    out = out or root / "reports" / f"{task}.html"
-    write_report(root, task, params.simulate.physics, out, examples, console)
-    console.print(f"report written to {out}")
-    return out

@@ -10,16 +10,14 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 from rich.console import Console
-from rich.table import Table
 from rich.text import Text
 
 from pipeline.errors import FactoryError
 from pipeline.paths import find_root
-from pipeline.runner import SCHEDULER_ENV, RunnerOptions
+from pipeline.runner import SCHEDULER_ENV
 
 EXIT_USER_ERROR = 2
 
@@ -56,7 +54,16 @@ def _parser() -> argparse.ArgumentParser:
                                description="Describe a Parquet or MCAP artefact, or every artefact in a folder.")
     show.add_argument("path", type=Path)
 
-    commands.add_parser("list", help="registered stages, tasks and models")
+    commands.add_parser("list", help="registered stages, tasks and models, with the modules that define them")
+
+    dvc_yaml = commands.add_parser(
+        "dvc-yaml", help="dvc.yaml as the stage catalogue makes it (print, --check or --write)",
+        description="Generate dvc.yaml from the stage declarations (stages/<family>/__init__.py) and the code "
+                    "each stage imports. Without options it prints the file.")
+    mode = dvc_yaml.add_mutually_exclusive_group()
+    mode.add_argument("--write", action="store_true", help="write ROOT/dvc.yaml")
+    mode.add_argument("--check", action="store_true",
+                      help="exit with status 1 when ROOT/dvc.yaml differs from the generated one")
 
     def task_command(name: str, help_text: str) -> argparse.ArgumentParser:
         sub = commands.add_parser(name, help=help_text, description=help_text[0].upper() + help_text[1:] + ".")
@@ -90,68 +97,30 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _run_stage(args: argparse.Namespace, console: Console) -> None:
-    from pipeline.stage import STAGES, StageContext
-    from stages import load_stages
-    from stages.config import load_project_params
-
-    load_stages()
-    stage = STAGES.get(args.stage)
-    root = (args.root or find_root()).resolve()
-    if stage.needs_task and not args.task:
-        raise FactoryError(f"stage {stage.name!r} needs --task TASK (see 'outcome list')")
-    if args.variant and not stage.takes_variant:
-        raise FactoryError(f"stage {stage.name!r} takes no --variant (train, evaluate and ensemble do)")
-    params = load_project_params(args.params or root / "params.yaml", args.overrides)
-    if args.task:
-        from stages.config import task_params
-
-        task_params(params, args.task)  # unknown task: fails here, before any work
-    runner = RunnerOptions(workers=args.workers, scheduler=args.scheduler)
-    runner.resolved_workers()  # a bad --workers fails here, before any work
-    ctx = StageContext(stage.name, params, root, args.task, runner, console, args.variant)
-    started = time.perf_counter()
-    summary = stage.run(ctx)
-    title = stage.name + (f" {args.task}" if args.task else "") + (f" (variant {args.variant})" if args.variant else "")
-    table = Table(title=title, show_header=False)
-    for key, value in summary.items():
-        table.add_row(str(key), str(value))
-    table.add_row("wall time", f"{time.perf_counter() - started:.1f} s")
-    console.print(table)
-
-
-def _list(console: Console) -> None:
-    from pipeline.stage import STAGES
-    from stages import load_stages
-    from stages.tasks import TASKS
-
-    load_stages()
-    table = Table("kind", "name", "what")
-    for name in STAGES:
-        table.add_row("stage", name, STAGES.get(name).help)
-    for name in TASKS:
-        table.add_row("task", name, TASKS.get(name).doc)
-    from stages.models import MODELS
-
-    for name in MODELS:
-        table.add_row("model", name, f"{MODELS.get(name).kind}: {MODELS.get(name).doc}")
-    console.print(table)
-
-
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``outcome`` console script."""
     args = _parser().parse_args(argv)
     console = Console(stderr=True)
     out = Console()
     try:
+        # Each command imports what it needs here, not at the top: 'outcome show' or
+        # 'outcome --help' need not pay for MuJoCo and torch.
         if args.command == "run":
-            _run_stage(args, console)
+            from cli.run import run_stage
+
+            run_stage(args, console)
         elif args.command == "show":
             from cli.show import show
 
             show(args.path, out)
         elif args.command == "list":
-            _list(out)
+            from cli.listing import list_command
+
+            list_command(out)
+        elif args.command == "dvc-yaml":
+            from cli.dvc_yaml import dvc_yaml_command
+
+            return dvc_yaml_command(find_root().resolve(), args.write, args.check, out)
         elif args.command == "predict":
             from cli.predict import predict, print_prediction
 
@@ -159,16 +128,18 @@ def main(argv: list[str] | None = None) -> int:
             result = predict(args.model, args.image, args.scale, args.intrinsics, args.crop, args.labels, root,
                              before_path=args.before, container_path=args.container)
             print_prediction(result, args.json, out)
+        elif args.command == "report":
+            from cli.report import report_command
+
+            report_command((args.root or find_root()).resolve(), args.task, args.out, args.examples, console)
         else:
-            from cli import labelling as commands
+            from cli.labelling import label_command, modes_command
 
             root = (args.root or find_root()).resolve()
             if args.command == "modes":
-                commands.modes_command(root, args.task, out)
-            elif args.command == "label":
-                commands.label_command(root, args.task, args.mode, args.action, out)
-            elif args.command == "report":
-                commands.report_command(root, args.task, args.out, args.examples, console)
+                modes_command(root, args.task, out)
+            else:
+                label_command(root, args.task, args.mode, args.action, out)
     except FactoryError as error:
         console.print(Text.assemble(("error: ", "bold red"), str(error)), soft_wrap=True)
         return EXIT_USER_ERROR

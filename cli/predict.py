@@ -24,17 +24,24 @@ from typing import Any
 
 import cv2
 import numpy as np
+import torch
+from rich.table import Table
 
 from pipeline.errors import InputError
 from pipeline.paths import TaskPaths
 from stages.depth.bitmap import BitmapParams, Crop, cut, intensity_from_mm, resize
 from stages.depth.camera import Intrinsics
 from stages.depth.container_frame import (
-    CONTAINER_DISTANCE, ContainerBox, bitmap_channels, container_distance, with_container_distance,
+    CONTAINER_DISTANCE,
+    ContainerBox,
+    bitmap_channels,
+    container_distance,
+    with_container_distance,
 )
 from stages.depth.kinect import to_millimetres_u16
 from stages.depth.planes import PlaneRemovalParams, fit_plane, plane_distance
 from stages.depth.sobel import NEEDS_BEFORE, network_channels
+from stages.models.checkpoint import load_checkpoint
 from stages.modes.labels import read_labels
 
 
@@ -160,10 +167,6 @@ def predict(model_path: Path, image_path: Path, scale: float, intrinsics_text: s
             labels_path: Path | None, root: Path, before_path: Path | None = None,
             container_path: Path | None = None) -> dict[str, Any]:
     """Mode probabilities and corrective actions for one depth image (and the one before the placement)."""
-    import torch
-
-    from stages.models.checkpoint import load_checkpoint
-
     model, meta = load_checkpoint(model_path)
     depth = load_depth(image_path, scale)
     given = {} if intrinsics_text is None else _intrinsics(intrinsics_text)
@@ -204,8 +207,6 @@ def print_prediction(result: dict[str, Any], as_json: bool, console) -> None:
     if as_json:
         print(json.dumps(result))
         return
-    from rich.table import Table
-
     word = "probability" if result["kind"] == "classifier" else "share of mode pixels"
     table = Table("mode", word, "corrective action", title=f"{result['image']} ({result['task']}, {result['kind']})")
     for mode, p in sorted(result["probabilities"].items(), key=lambda kv: -kv[1]):

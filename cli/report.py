@@ -15,14 +15,17 @@ from typing import Any
 
 import pyarrow as pa
 import pyarrow.compute as pc
+from rich.console import Console
 from rich.progress import Progress
 
-from pipeline.artefacts import atomic_path, read_parquet
+from cli.scene_pictures import ScenePainter, png_data_uri
+from pipeline.artefacts import read_parquet
+from pipeline.atomic import atomic_path
 from pipeline.paths import TaskPaths
 from schemas.modes import MODES_V1, NOISE, SUCCESS
+from stages.catalogue import load_project_params
 from stages.modes.catalogue import read_catalogue
 from stages.modes.labels import UNLABELLED, read_labels
-from cli.scene_pictures import ScenePainter, png_data_uri
 from stages.tasks import TASKS
 
 _CSS = """
@@ -119,4 +122,14 @@ def write_report(root: Path, task: str, physics: Any, out: Path, examples: int, 
     text = build_report(root, task, physics, examples, console)
     with atomic_path(out) as tmp:
         tmp.write_text(text)
+    return out
+
+
+def report_command(root: Path, task: str, out: Path | None, examples: int, console: Console) -> Path:
+    """Write the labeller's HTML report; returns its path."""
+    TASKS.get(task)
+    params = load_project_params(root / "params.yaml")
+    out = out or root / "reports" / f"{task}.html"
+    write_report(root, task, params.simulate.physics, out, examples, console)
+    console.print(f"report written to {out}")
     return out

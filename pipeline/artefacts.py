@@ -1,72 +1,23 @@
-"""Artefact I/O: Parquet and MCAP stamped with provenance, written atomically, read with checks.
+"""Artefact I/O: Parquet stamped with provenance, written atomically, read with checks.
 
-Writes go to a temporary name in the destination folder and are renamed into place, so
-a reader never meets a half-written file. A stage that writes a folder of several files
-builds it under a hidden ``.NAME.partial-*`` folder and renames the whole folder at the
-end (:func:`staged_dir`); after a ``kill -9`` only the hidden folder remains, which no
-reader opens and the next run removes.
+Writes go through :mod:`pipeline.atomic`, so a reader never meets a half-written file.
+:func:`read_provenance` reads the provenance of a Parquet or an MCAP artefact
+(:mod:`pipeline.mcap_io`).
 """
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
-import os
-import shutil
-import uuid
-from collections.abc import Iterator
 from pathlib import Path
 
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from pipeline.atomic import atomic_path
 from pipeline.errors import SchemaError
+from pipeline.mcap_io import read_mcap_provenance
 from pipeline.provenance import METADATA_KEY, Provenance
 from schemas.table import McapProfile, TableSchema
-
-
-def _temporary_sibling(path: Path) -> Path:
-    return path.parent / f".{path.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
-
-
-@contextlib.contextmanager
-def atomic_path(path: Path) -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; rename it onto ``path`` on success."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = _temporary_sibling(path)
-    try:
-        yield tmp
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
-def remove_stale_partials(final: Path) -> None:
-    """Delete leftovers of interrupted runs that would have produced ``final``."""
-    for stale in final.parent.glob(f".{final.name}.partial-*"):
-        shutil.rmtree(stale, ignore_errors=True)
-    for stale in final.parent.glob(f".{final.name}.tmp-*"):
-        stale.unlink(missing_ok=True)
-
-
-@contextlib.contextmanager
-def staged_dir(final: Path) -> Iterator[Path]:
-    """Yield an empty hidden folder; on success it replaces ``final`` as a whole."""
-    final = Path(final)
-    final.parent.mkdir(parents=True, exist_ok=True)
-    remove_stale_partials(final)
-    partial = final.parent / f".{final.name}.partial-{os.getpid()}-{uuid.uuid4().hex[:8]}"
-    partial.mkdir()
-    try:
-        yield partial
-        if final.exists():
-            shutil.rmtree(final)
-        os.replace(partial, final)
-    finally:
-        if partial.exists():
-            shutil.rmtree(partial, ignore_errors=True)
 
 
 def _conform(table: pa.Table, schema: TableSchema, path: Path) -> pa.Table:
@@ -98,8 +49,6 @@ def read_provenance(path: Path) -> Provenance:
     if not path.exists():
         raise SchemaError(f"{path}: artefact not found; run the stage that produces it first")
     if path.suffix == ".mcap":
-        from pipeline.mcap_io import read_mcap_provenance
-
         return read_mcap_provenance(path)
     try:
         meta = pq.read_schema(path).metadata or {}

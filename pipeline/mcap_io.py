@@ -15,7 +15,6 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap_protobuf.writer import Writer
 
-from pipeline.artefacts import atomic_path
 from pipeline.errors import SchemaError
 from pipeline.provenance import METADATA_KEY, Provenance
 from schemas.table import McapProfile
@@ -41,13 +40,6 @@ class McapShardWriter:
         """Close the file and return its bytes."""
         self._writer.finish()
         return self._buffer.getvalue()
-
-
-def write_bytes_atomic(path: Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary name."""
-    with atomic_path(Path(path)) as tmp:
-        tmp.write_bytes(data)
-    return Path(path)
 
 
 def read_mcap_provenance(path: Path) -> Provenance:

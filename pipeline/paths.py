@@ -1,7 +1,7 @@
 """Where every artefact lives: one place, used by the stages, the CLI and the tests.
 
-``dvc.yaml`` repeats these paths as its deps and outs; ``tests/test_dvc_contract.py``
-checks that the two agree.
+The stage declarations (:mod:`pipeline.stage`) name their deps and outs through
+:data:`TEMPLATE`, and ``dvc.yaml`` is generated from them, so the two always agree.
 """
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 ROOT_MARKERS = ("dvc.yaml", "params.yaml")
+BANDIT_DIR = Path("datasets") / "bandit"  # stage bandit's outputs, under the project root (it takes no task)
 
 
 def find_root(start: Path | None = None) -> Path:
@@ -53,6 +54,41 @@ class TaskPaths:
         return self.dataset / "modes"
 
     @property
+    def depth_dir(self) -> Path:
+        """Depth frames: ``frames-NNNNN.parquet`` and ``.mcap`` per shard."""
+        return self.dataset / "depth"
+
+    @property
+    def preprocessed_dir(self) -> Path:
+        """Network inputs and targets: ``shard-NNNNN.parquet`` and ``classes.parquet``."""
+        return self.dataset / "preprocessed"
+
+    @property
+    def depth_robust_dir(self) -> Path:
+        """The validation episodes' depth frames from other views with other noise."""
+        return self.dataset / "depth_robust"
+
+    @property
+    def preprocessed_robust_dir(self) -> Path:
+        """The network inputs of :attr:`depth_robust_dir`: the second synthetic test set."""
+        return self.dataset / "preprocessed_robust"
+
+    @property
+    def stiction_table(self) -> Path:
+        """A pile task's extraction effort of every object (stage ``stiction``)."""
+        return self.dataset / "stiction.parquet"
+
+    @property
+    def perception_table(self) -> Path:
+        """The same labels from a noisy depth image (stage ``pile_perception``)."""
+        return self.dataset / "perception.parquet"
+
+    @property
+    def plots_dir(self) -> Path:
+        """A pile task's stiction plots (stage ``stiction_plots``)."""
+        return self.dataset / "plots"
+
+    @property
     def labels(self) -> Path:
         return self.root / "labels" / f"{self.task}.yaml"
 
@@ -70,3 +106,8 @@ class TaskPaths:
 
     def shard(self, index: int) -> Path:
         return self.episodes_dir / f"shard-{index:05d}.mcap"
+
+
+TEMPLATE = TaskPaths(Path(), "{task}")
+"""The artefact paths as templates relative to the project root, ``{task}`` for the task name
+(what :class:`pipeline.stage.DvcStage` declares and ``dvc.yaml`` repeats)."""

@@ -28,9 +28,6 @@ from schemas.table import Column, McapProfile, TableSchema
 
 _I64, _F64, _STR, _BIN = pa.int64(), pa.float64(), pa.string(), pa.binary()
 
-# Folders under datasets/<task>/ (DESIGN.md): frames-NNNNN.{parquet,mcap} in DEPTH_DIR;
-# shard-NNNNN.parquet and classes.parquet in PREPROCESSED_DIR.
-DEPTH_DIR, PREPROCESSED_DIR = "depth", "preprocessed"
 
 # Instance-mask values of the ray cast.
 MASK_NOTHING, MASK_GROUND, MASK_CONTAINER, MASK_FIRST_OBJECT = 0, 1, 2, 3

@@ -33,9 +33,6 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 WORKTREE = "WORKTREE"
-# What the tiny pipeline reads: as tests/test_dvc_pipeline.py copies it.
-COPIED = ("pipeline", "stages", "schemas", "labels", "assets", "dvc.yaml", ".dvcignore", ".dvc/config", "tests",
-          "cli", "pyproject.toml")
 TINY = """
 import sys, yaml
 from pathlib import Path
@@ -64,7 +61,7 @@ def export(revision: str, dest: Path) -> None:
                                 capture_output=True).stdout.decode().split("\0")
         for name in filter(None, listed):
             source = REPO / name
-            if source.is_file() and name.split("/")[0] in {c.split("/")[0] for c in COPIED}:
+            if source.is_file():
                 (dest / name).parent.mkdir(parents=True, exist_ok=True)
                 shutil.copy2(source, dest / name)
     else:
@@ -94,7 +91,9 @@ def repro(root: Path) -> subprocess.CompletedProcess:
     bin_dir = Path(sys.executable).parent
     path = os.pathsep.join([str(outcome_shim(root)), str(bin_dir), os.environ["PATH"]])
     env = {**os.environ, "PATH": path, "DVC_NO_ANALYTICS": "1", "OUTCOME_WORKERS": "0", "PYTHONPATH": str(root)}
-    subprocess.run([sys.executable, "-c", TINY], cwd=root, env=env, check=True)
+    tiny = subprocess.run([sys.executable, "-c", TINY], cwd=root, env=env, capture_output=True, text=True)
+    if tiny.returncode != 0:
+        return tiny
     return subprocess.run([str(bin_dir / "dvc"), "repro"], cwd=root, env=env, capture_output=True, text=True)
 
 

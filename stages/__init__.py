@@ -1,13 +1,13 @@
-"""The pipeline's stages. :func:`load_stages` imports and so registers every stage."""
+"""The pipeline's stages, grouped by what they do, and the libraries and tasks they run on.
 
-from __future__ import annotations
+Stage families (each declares its stages in its ``STAGES``; :mod:`stages.catalogue`
+gathers them): :mod:`stages.placement` (simulate, features), :mod:`stages.modes` (modes,
+labels), :mod:`stages.imaging` (render, preprocess and the robust sets),
+:mod:`stages.learning` (train, evaluate, ensemble), :mod:`stages.piles` (stiction,
+perception, plots), :mod:`stages.bandit`.
 
-
-def load_stages() -> None:
-    """Import every stage module (each registers itself with ``pipeline.stage.STAGES``)."""
-    from stages.bandit import stage as bandit  # noqa: F401
-    from stages.imaging import preprocess, render, robust  # noqa: F401
-    from stages.learning import ensemble, evaluate, train  # noqa: F401
-    from stages.modes import discovery, labels  # noqa: F401
-    from stages.piles import perception, plots, stiction  # noqa: F401
-    from stages.placement import features, simulate  # noqa: F401
+Below them: the tasks (:mod:`stages.tasks`) and the libraries :mod:`stages.depth`,
+:mod:`stages.stiction` and :mod:`stages.models`. Imports only go down: the CLI
+(:mod:`cli`) on top, then the catalogue, the families, the tasks, the libraries, and
+:mod:`pipeline` and :mod:`schemas` at the bottom.
+"""

@@ -3,6 +3,7 @@ agreement of dvc.yaml with the paths the stages write."""
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -13,6 +14,7 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 
+from cli.dvc_yaml import generate
 from pipeline.paths import TaskPaths
 from tests.conftest import REPO, write_params
 from tests.test_repro_speed import load_benchmark
@@ -20,14 +22,14 @@ from tests.test_repro_speed import load_benchmark
 COPIED = ("cli", "pipeline", "stages", "schemas", "labels", "assets", "dvc.yaml", ".dvcignore", ".dvc/config")
 
 
-def _dvc(cwd: Path, *args: str) -> subprocess.CompletedProcess:
+def _dvc(cwd: Path, *args: str, **env: str) -> subprocess.CompletedProcess:
     bin_dir = Path(sys.executable).parent
     # A guard against a hung stage, not a speed limit: the tiny pipeline has some 50 stages,
     # each a process importing torch, and took 330 s to over 600 s on slow two-core hosts.
     # In-process shards: a dask cluster per stage would cost more than these tiny stages
     # (the runner's own tests use real clusters).
     env = {**os.environ, "PATH": f"{bin_dir}{os.pathsep}{os.environ['PATH']}", "DVC_NO_ANALYTICS": "1",
-           "OUTCOME_WORKERS": "0"}
+           "OUTCOME_WORKERS": "0", **env}
     return subprocess.run([str(bin_dir / "dvc"), *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=1800)
 
 
@@ -52,8 +54,10 @@ def test_dvc_repro_builds_the_pipeline_from_params(tmp_path):
     params["labels"]["orphans"] = "warn"
     params["modes"]["min_samples"] = [5, 10]
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
-    result = _dvc(tmp_path, "repro")
+    imports = tmp_path / "imports.jsonl"
+    result = _dvc(tmp_path, "repro", OUTCOME_IMPORTS_LOG=str(imports))
     assert result.returncode == 0, result.stdout + result.stderr
+    _assert_imports_are_deps(imports)
     paths = TaskPaths(tmp_path, "cuboid_placement")
     assert pq.read_table(paths.episodes_table).num_rows == 24
     assert pq.read_table(paths.features).num_rows == pq.read_table(paths.objects_table).num_rows
@@ -80,6 +84,21 @@ def test_dvc_repro_builds_the_pipeline_from_params(tmp_path):
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
     status = _dvc(tmp_path, "status")
     assert "features@cuboid_placement" in status.stdout and "simulate@cuboid_placement" not in status.stdout
+
+
+def _assert_imports_are_deps(log: Path) -> None:
+    """Every project file a stage imported while it ran lies among its dvc.yaml deps (a file,
+    or a folder holding it): nothing the stage runs on changes without DVC noticing."""
+    instances = {stage["cmd"]: stage for _, _, stage in _stage_instances()}
+    records = [json.loads(line) for line in log.read_text().splitlines()]
+    assert len(records) >= len(instances)  # every stage ran and logged
+    for record in records:
+        cmd = f"outcome run {record['stage']}" + (f" --task {record['task']}" if record["task"] else "") + (
+            f" --variant {record['variant']}" if record["variant"] else "")
+        deps = [Path(d) for d in instances[cmd].get("deps", [])]
+        for name in record["files"]:
+            file = Path(name).relative_to(REPO)
+            assert any(file == d or d in file.parents for d in deps), f"{cmd} imported {file}, not among its deps"
 
 
 def _lookup(tree: dict, dotted: str):
@@ -114,6 +133,11 @@ def _stage_instances() -> list[tuple[str, str | None, dict]]:
     return instances
 
 
+def test_dvc_yaml_is_what_the_catalogue_generates():
+    """dvc.yaml is made by 'outcome dvc-yaml --write' from the stage declarations; a stale one fails here."""
+    assert (REPO / "dvc.yaml").read_text() == generate(REPO), "dvc.yaml is stale: run 'outcome dvc-yaml --write'"
+
+
 def test_dvc_yaml_outs_are_the_stage_paths():
     checked = 0
     for name, task, stage in _stage_instances():
@@ -122,9 +146,13 @@ def test_dvc_yaml_outs_are_the_stage_paths():
         paths = TaskPaths(REPO, task)
         expected = {
             "simulate": [paths.episodes_dir],
+            "simulate_piles": [paths.episodes_dir],
             "features": [paths.features],
             "modes": [paths.modes_dir / "modes.parquet", paths.modes_dir / "modes.json"],
             "labels": [paths.modes_dir / "actions.json"],
+            "render": [paths.depth_dir],
+            "preprocess": [paths.preprocessed_dir],
+            "stiction": [paths.stiction_table],
         }.get(name)
         if name == "train_variant":
             expected = [paths.variant_dir(_variants_of(stage)[0]) / "model.pt"]
@@ -137,9 +165,18 @@ def test_dvc_yaml_outs_are_the_stage_paths():
         if name in ("train_variant", "ensemble"):
             assert stage["cmd"] == f"outcome run {name.removesuffix('_variant')} --task {task} --variant {_variants_of(stage)[0]}"
         else:
-            assert stage["cmd"] == f"outcome run {name} --task {task}"
+            assert stage["cmd"] == f"outcome run {name.removesuffix('_piles')} --task {task}"
         checked += 1
-    assert checked >= 8 + 2  # four stages for each of the cuboid variants at least, and two model variants
+    assert checked >= 4 * 6 + 2  # six stages for each placement task at least, and two model variants
+
+
+def test_a_stage_depends_on_the_code_it_imports_and_on_no_other(tmp_path):
+    """The modes stage lists schemas/features.py (where the keys' words live) and its own
+    modules, and not the render stage's."""
+    modes = generate(REPO).split("\n  modes:\n", 1)[1].split("\n  labels:\n", 1)[0]
+    for dep in ("schemas/features.py", "stages/modes/discovery.py", "stages/modes/clustering.py", "stages/modes/keys.py"):
+        assert f"- {dep}\n" in modes, dep
+    assert "stages/imaging/render.py" not in modes and "stages/learning" not in modes
 
 
 def _variants_of(stage: dict) -> list[str]:

@@ -27,6 +27,7 @@ from __future__ import annotations
 from collections import Counter
 
 import numpy as np
+from scipy.stats import norm
 
 from stages.bandit.environments import MobilityEnvironment
 from stages.bandit.params import BanditParams
@@ -54,8 +55,6 @@ def mean_band(values: np.ndarray, confidence: float) -> tuple[np.ndarray, np.nda
     mean = values.mean(axis=-1)
     if n < 2:
         return mean, mean.copy(), mean.copy()
-    from scipy.stats import norm  # here: scipy.stats takes 0.5 s to import
-
     half = norm.ppf(0.5 + confidence / 2.0) * values.std(axis=-1, ddof=1) / np.sqrt(n)
     return mean, mean - half, mean + half
 

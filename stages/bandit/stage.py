@@ -23,17 +23,19 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
+from matplotlib.figure import Figure  # no pyplot: no global backend or figure state
 
-from pipeline.artefacts import staged_dir, write_parquet
+from pipeline.artefacts import write_parquet
+from pipeline.atomic import staged_dir
 from pipeline.params import params_hash
+from pipeline.paths import BANDIT_DIR
 from pipeline.provenance import Provenance
-from pipeline.stage import STAGES, Stage, StageContext
+from pipeline.stage import StageContext
 from schemas.bandit import EXCAVATION_SUMMARY_V1, EXCAVATION_TRACE_V1, MOBILITY_SUMMARY_V1, MOBILITY_TRACE_V1
 from stages.bandit import metrics
 from stages.bandit.environments import ExcavationEnvironment, MobilityEnvironment
 from stages.bandit.params import BanditParams, ExcavationParams, MobilityParams
 from stages.bandit.policies import Policy, Rollout, make_policies, simulate
-from stages.config import SECTIONS
 
 STAGE = "bandit"
 MOBILITY_STUDY, EXCAVATION_STUDY = 0, 1  # keys of the studies' seed streams
@@ -160,8 +162,6 @@ def _curve_panel(ax, title: str, unit: str, by_policy: dict[str, tuple]) -> None
 
 def plot_mobility(path: Path, title: str, curves: dict[str, dict[str, tuple]]) -> None:
     """One PNG: a panel per scenario (as thesis fig. 3.6) of mean D per policy with its band."""
-    from matplotlib.figure import Figure  # no pyplot: no global backend or figure state
-
     rows = -(-len(curves) // 2)
     fig = Figure(figsize=(11.0, 3.4 * rows), layout="constrained")
     axes = fig.subplots(rows, 2, squeeze=False).ravel()
@@ -176,8 +176,6 @@ def plot_mobility(path: Path, title: str, curves: dict[str, dict[str, tuple]]) -
 def plot_excavation(path: Path, title: str, curves: dict[str, tuple], env: ExcavationEnvironment,
                     rollouts: dict[str, Rollout]) -> None:
     """One PNG: mean D with bands, then run 0's action values of PIU and PIU-ED (figs. 3.9, 3.12)."""
-    from matplotlib.figure import Figure
-
     shown = [p for p in ("piu", "piu_ed") if p in rollouts]
     fig = Figure(figsize=(5.0 * (1 + len(shown)), 4.0), layout="constrained")
     axes = fig.subplots(1, 1 + len(shown), squeeze=False).ravel()
@@ -204,7 +202,7 @@ def run(ctx: StageContext) -> dict[str, Any]:
     """Run both studies and write ``datasets/bandit``; returns readable figures."""
     params: BanditParams = ctx.params.bandit
     provenance = Provenance(schema="", schema_version=0, stage=STAGE, params_hash=params_hash(params))
-    final = ctx.root / "datasets" / STAGE
+    final = ctx.root / BANDIT_DIR
     env, rollouts = simulate_mobility(params)
     trace, rows = metrics.mobility_figures(env, rollouts, params)
     del rollouts  # the per-run arrays are large; only their summaries are kept
@@ -247,7 +245,3 @@ def _report(rows: list[dict], x_rows: list[dict], params: BanditParams, final: P
     report["written to"] = str(final.relative_to(root)) if final.is_relative_to(root) else str(final)
     return report
 
-
-SECTIONS.add(STAGE, BanditParams)
-STAGES.add(STAGE, Stage(STAGE, "obedient bandit: mode-selection policies on mobility and excavation studies", run,
-                        needs_task=False))

@@ -9,16 +9,13 @@ displacements are pixels; every random draw comes from the generator passed in.
 from __future__ import annotations
 
 from functools import lru_cache
-from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 from scipy.special import ndtri
 
 from stages.depth.camera import Intrinsics
-
-if TYPE_CHECKING:  # only for annotations: kinect imports this module
-    from stages.depth.kinect import KinectParams
+from stages.depth.kinect_params import KinectParams
 
 
 @lru_cache(maxsize=8)

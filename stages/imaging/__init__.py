@@ -1,1 +1,49 @@
-"""Imaging stages: synthetic Kinect depth of every outcome and the network inputs made from it."""
+"""Imaging stages: synthetic Kinect depth of every outcome and the network inputs made from it.
+
+- ``render`` (:mod:`stages.imaging.render`): a depth frame (and an instance mask) of every
+  ``ok`` episode's final scene through the Kinect v1 model (:mod:`stages.depth`), into
+  ``datasets/<task>/depth/`` as Parquet and MCAP (:mod:`stages.imaging.depth_mcap`);
+- ``preprocess`` (:mod:`stages.imaging.preprocess`): bitmaps, Sobel channels and mode
+  targets, into ``datasets/<task>/preprocessed/``;
+- ``render_robust``, ``preprocess_robust`` (:mod:`stages.imaging.robust`): the validation
+  episodes again from other views with other noise, the second synthetic test set.
+"""
+
+from __future__ import annotations
+
+from pipeline.paths import TEMPLATE
+from pipeline.stage import DvcStage, Output, StageSpec
+from stages.imaging.params import PreprocessParams, RenderParams
+
+EPISODES, FEATURES, MODES = str(TEMPLATE.episodes_dir), str(TEMPLATE.features), str(TEMPLATE.modes_dir / "modes.parquet")
+# The container boxes of the container_distance channel come from the episodes table.
+PREPROCESS_DEPS = (EPISODES, FEATURES, MODES)
+
+STAGES = (
+    StageSpec(
+        "render", "synthetic Kinect depth frames of every episode's final scene", "stages.imaging.render:run",
+        section=("render", RenderParams),
+        dvc=(DvcStage(over="placement", params=("render", "simulate.seed"), deps=(EPISODES, "assets/ycb"),
+                      outs=(Output(str(TEMPLATE.depth_dir)),)),),
+    ),
+    StageSpec(
+        "preprocess", "bitmaps, Sobel channels and mode targets from the depth frames", "stages.imaging.preprocess:run",
+        section=("preprocess", PreprocessParams),
+        dvc=(DvcStage(over="placement", params=("preprocess",), deps=(str(TEMPLATE.depth_dir), *PREPROCESS_DEPS),
+                      outs=(Output(str(TEMPLATE.preprocessed_dir)),)),),
+    ),
+    StageSpec(
+        "render_robust", "the validation episodes from other views with other noise", "stages.imaging.robust:run_render",
+        dvc=(DvcStage(over="placement",
+                      params=("render", "simulate.seed", "evaluate.robust_seed", "train.validation_share",
+                              "train.split_seed"),
+                      deps=(EPISODES, "assets/ycb"), outs=(Output(str(TEMPLATE.depth_robust_dir)),),
+                      note="The second synthetic test set: the validation episodes from other views, other noise."),),
+    ),
+    StageSpec(
+        "preprocess_robust", "network inputs of the second synthetic test set", "stages.imaging.robust:run_preprocess",
+        dvc=(DvcStage(over="placement", params=("preprocess",),
+                      deps=(str(TEMPLATE.depth_robust_dir), *PREPROCESS_DEPS),
+                      outs=(Output(str(TEMPLATE.preprocessed_robust_dir)),)),),
+    ),
+)

@@ -36,70 +36,45 @@ import cv2
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
-from pydantic import Field, field_validator, model_validator
 
 from pipeline.arrays import row_views
-from pipeline.artefacts import check_schema, read_parquet, read_provenance, staged_dir, write_parquet
+from pipeline.artefacts import check_schema, read_parquet, read_provenance, write_parquet
+from pipeline.atomic import staged_dir, write_bytes_atomic
 from pipeline.errors import ConfigError, InputError, SchemaError
-from pipeline.mcap_io import write_bytes_atomic
-from pipeline.params import Section, params_hash, with_keys
+from pipeline.params import params_hash
 from pipeline.provenance import Provenance, file_digest
 from pipeline.runner import Shard, run_shards
-from pipeline.stage import STAGES, Stage, StageContext
+from pipeline.stage import StageContext
 from schemas.depth import (
-    CLASS_BACKGROUND, CLASS_CONTAINER, CLASS_FIRST_MODE, CLASS_IGNORE, CLASSES_V1, DEPTH_DIR, FLAG_OK, FRAMES_V2,
-    MASK_CONTAINER, MASK_FIRST_OBJECT, MASK_GROUND, PREPROCESSED_DIR, PREPROCESSED_V1,
+    CLASS_BACKGROUND,
+    CLASS_CONTAINER,
+    CLASS_FIRST_MODE,
+    CLASS_IGNORE,
+    CLASSES_V1,
+    FLAG_OK,
+    FRAMES_V2,
+    MASK_CONTAINER,
+    MASK_FIRST_OBJECT,
+    MASK_GROUND,
+    PREPROCESSED_V1,
 )
-from stages.config import SECTIONS
+from schemas.modes import MODES_V1
 from stages.depth.bitmap import BitmapParams, crop_around, cut, intensity_from_mm, resize
 from stages.depth.container_frame import (
-    BOX_COLUMNS, CONTAINER_DISTANCE, ContainerBox, bitmap_channels, container_distance, with_container_distance,
+    BOX_COLUMNS,
+    CONTAINER_DISTANCE,
+    ContainerBox,
+    bitmap_channels,
+    container_distance,
+    with_container_distance,
 )
-from stages.depth.sobel import INPUT_CHANNELS, NEEDS_BEFORE, SOBEL_INPUT, Channel, network_channels
+from stages.depth.sobel import NEEDS_BEFORE, SOBEL_INPUT, network_channels
 from stages.imaging.depth_mcap import parquet_bytes, worker_setup
+from stages.imaging.params import PreprocessParams
 from stages.tasks import TASKS
 
 STAGE = "preprocess"
 FALLBACK_CLASSES = ("success", "failure")
-
-
-class PreprocessParams(Section):
-    """``preprocess``: the bitmap and crop, and the input channels written."""
-
-    bitmap: BitmapParams = BitmapParams()
-    channels: tuple[Channel, ...] = Field(SOBEL_INPUT, description="input channels of every task (stages/depth/sobel.py)")
-    task_channels: dict[str, tuple[Channel, ...]] = Field(
-        {}, description="task -> its channels instead (a raw-depth model variant needs 'depth')")
-    task_bitmap: dict[str, dict[str, Any]] = Field(
-        {}, description="task -> the bitmap keys that differ for it (e.g. a wider crop_margin)")
-
-    @model_validator(mode="after")
-    def _distinct(self) -> "PreprocessParams":
-        for key, names in [("channels", self.channels), *((f"task_channels.{t}", c) for t, c in self.task_channels.items())]:
-            if not names or len(set(names)) != len(names):
-                raise ValueError(f"{key}: expected distinct channel names from {list(INPUT_CHANNELS)}, got {list(names)}")
-        return self
-
-    @field_validator("task_bitmap")
-    @classmethod
-    def _bitmap_keys(cls, value: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
-        for task, keys in value.items():
-            try:
-                with_keys(BitmapParams(), keys)
-            except ValueError as error:
-                raise ValueError(f"{task}: {error}") from None
-        return value
-
-    def bitmap_of(self, task: str) -> BitmapParams:
-        """The bitmap and crop parameters of ``task``: ``bitmap`` with its ``task_bitmap`` keys."""
-        return with_keys(self.bitmap, self.task_bitmap.get(task, {}))
-
-    def channels_of(self, task: str) -> tuple[str, ...]:
-        """The channels ``task``'s preprocessed inputs hold, in order."""
-        return tuple(self.task_channels.get(task, self.channels))
-
-
-SECTIONS.add(STAGE, PreprocessParams)
 
 
 @dataclass(frozen=True, eq=False)
@@ -132,8 +107,6 @@ def placement_modes(paths, task) -> tuple[dict[tuple[int, int], str], list[str],
     inputs = {paths.features: file_digest(paths.features)}
     modes_table = paths.modes_dir / "modes.parquet"
     if modes_table.exists():
-        from schemas.modes import MODES_V1  # only when the modes stage has run
-
         table = read_parquet(modes_table, MODES_V1).select(["episode", "object", "mode"]).to_pylist()
         inputs[modes_table] = file_digest(modes_table)
         judged = {(r["episode"], r["object"]) for r in features.to_pylist()}
@@ -265,7 +238,7 @@ def _depth_shards(files: list[Path], modes: dict, class_index: dict[str, int],
 
 def run(ctx: StageContext) -> dict[str, Any]:
     """Preprocess every depth shard of ``ctx.task``; returns the readable summary."""
-    return preprocess_from(ctx, ctx.paths.dataset / DEPTH_DIR, ctx.paths.dataset / PREPROCESSED_DIR)
+    return preprocess_from(ctx, ctx.paths.depth_dir, ctx.paths.preprocessed_dir)
 
 
 def preprocess_from(ctx: StageContext, depth_dir: Path, out_dir: Path) -> dict[str, Any]:
@@ -324,5 +297,3 @@ def preprocess_from(ctx: StageContext, depth_dir: Path, out_dir: Path) -> dict[s
         "written to": str(out_dir),
     }
 
-
-STAGES.add(STAGE, Stage(STAGE, "bitmaps, Sobel channels and mode targets from the depth frames", run))

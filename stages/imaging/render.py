@@ -27,99 +27,41 @@ import functools
 import math
 from collections import Counter
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
-from pydantic import Field, ValidationInfo, field_validator, model_validator
 
-from pipeline.artefacts import read_parquet, staged_dir
+from pipeline.artefacts import read_parquet
+from pipeline.atomic import staged_dir, write_bytes_atomic
 from pipeline.errors import InputError
-from pipeline.mcap_io import write_bytes_atomic
-from pipeline.params import Section, params_hash, with_keys
+from pipeline.params import params_hash
 from pipeline.provenance import Provenance, file_digest
-from pipeline.registry import did_you_mean
 from pipeline.runner import Shard, episode_rng, make_shards, run_shards
-from pipeline.stage import STAGES, Stage, StageContext
+from pipeline.stage import StageContext
 from schemas.depth import (
-    DEPTH_DIR, FLAG_CAMERA_INSIDE, FLAG_NO_CONTAINER, FLAG_OK, FLAG_SEES_NOTHING, FLAGS, FRAMES_V2, MASK_CONTAINER,
+    FLAG_CAMERA_INSIDE,
+    FLAG_NO_CONTAINER,
+    FLAG_OK,
+    FLAG_SEES_NOTHING,
+    FLAGS,
+    FRAMES_V2,
+    MASK_CONTAINER,
 )
-from stages.config import SECTIONS
 from stages.depth.camera import Intrinsics, project
-from stages.depth.kinect import KinectParams, simulate_kinect
+from stages.depth.kinect import simulate_kinect
 from stages.depth.planes import PlaneRemovalParams, remove_ground_plane
 from stages.depth.raycast import geom_labels, raycast
-from stages.depth.viewpoint import ViewpointParams, Viewpoint, geom_containing, sample_viewpoint
+from stages.depth.viewpoint import Viewpoint, geom_containing, sample_viewpoint
 from stages.imaging.depth_mcap import FrameView, frames_shard, parquet_bytes, worker_setup
+from stages.imaging.params import RenderParams
 from stages.tasks import TASKS
 from stages.tasks.base import RenderScene, Task
 from stages.tasks.physics import pose_at_rest
 
 STAGE = "render"
 SUMMARY_COLUMNS = ["flag", "valid_share", "plane_removed_share", "plane_error_deg"]
-
-
-class RenderParams(Section):
-    """``render``: camera, viewpoints, sensor model, plane removal and sharding."""
-
-    shard_episodes: int = Field(100, ge=1, le=100_000, description="episodes per shard (one Parquet + one MCAP file)")
-    seed: int = Field(0, ge=0, le=2**31 - 1, description="camera and sensor streams; another value: other views and noise")
-    intrinsics: Intrinsics = Intrinsics()
-    viewpoint: ViewpointParams = ViewpointParams()
-    task_viewpoint: dict[str, dict[str, Any]] = Field(
-        {}, description="task -> the viewpoint keys that differ for it (e.g. a closer, steeper camera)")
-    kinect: KinectParams = KinectParams()
-    # 1.2 cm rather than 2: the container's inner floor is 2 cm above the ground, and
-    # the noise sigma near the container (1-1.8 m) is 2-5 mm. The ground holds most of the
-    # valid points (about 70 %), so 100 RANSAC hypotheses on 3000 points miss it with a
-    # probability under 1e-6 before the least-squares refits: 40 % of the fit's time saved.
-    plane_removal: PlaneRemovalParams = PlaneRemovalParams(distance_threshold_m=0.012, iterations=100,
-                                                           max_fit_points=3000)
-    plane_removal_tasks: tuple[str, ...] = Field(("cuboid_placement", "cuboid_placement_single"),
-                                                 description="tasks whose ground plane is removed (SPEC A5: A1)")
-    raycast_step_px: int = Field(3, ge=1, le=8, description="coarse ray spacing (stages.depth.raycast); 1: every ray")
-    raycaster: Literal["embree", "mujoco"] = Field(
-        "embree", description="embree: boxes and meshes as triangles through Open3D's Embree where a scene has no "
-                              "curved primitives (the same hits, 2.3x faster on the YCB clutter); mujoco: mj_multiRay")
-    max_depth_m: float = Field(10.0, gt=0.0, le=60.0, description="ideal depths beyond this count as nothing hit")
-    min_valid_pixels: int = Field(500, ge=1, description="fewer measured pixels: flag 'sees_nothing'")
-    point_cloud_stride_px: int = Field(4, ge=0, le=64, description="MCAP point cloud pixel spacing; 0: no cloud")
-
-    @field_validator("task_viewpoint")
-    @classmethod
-    def _viewpoint_keys(cls, value: dict[str, dict[str, Any]], info: ValidationInfo) -> dict[str, dict[str, Any]]:
-        for task, keys in value.items():
-            try:
-                with_keys(info.data.get("viewpoint", ViewpointParams()), keys)
-            except ValueError as error:
-                raise ValueError(f"{task}: {error}") from None
-        return value
-
-    @model_validator(mode="after")
-    def _consistent(self) -> "RenderParams":
-        for key, names in (("plane_removal_tasks", self.plane_removal_tasks), ("task_viewpoint", self.task_viewpoint)):
-            for name in names:
-                if name not in TASKS:
-                    raise ValueError(f"{key}: unknown task {name!r}.{did_you_mean(name, set(TASKS))}"
-                                     f" Known tasks: {', '.join(TASKS)}")
-        if self.min_valid_pixels < self.plane_removal.ransac_n:
-            # A frame kept as 'ok' must have enough points for the plane fit.
-            raise ValueError(f"min_valid_pixels: expected at least plane_removal.ransac_n = "
-                             f"{self.plane_removal.ransac_n}, got {self.min_valid_pixels}")
-        return self
-
-    def viewpoint_of(self, task: str) -> ViewpointParams:
-        """The viewpoint ranges of ``task``: ``viewpoint`` with its ``task_viewpoint`` keys."""
-        return with_keys(self.viewpoint, self.task_viewpoint.get(task, {}))
-
-    def plane_params(self, task: str) -> PlaneRemovalParams:
-        """Plane removal for ``task``: enabled when switched on and the task is listed."""
-        enabled = self.plane_removal.enabled and task in self.plane_removal_tasks
-        return self.plane_removal.model_copy(update={"enabled": enabled})
-
-
-SECTIONS.add(STAGE, RenderParams)
 
 
 @dataclass(frozen=True, eq=False)
@@ -296,7 +238,7 @@ def _shards(episodes: pa.Table, objects: pa.Table, size: int) -> list[FrameShard
 
 def run(ctx: StageContext) -> dict[str, Any]:
     """Render every 'ok' episode of ``ctx.task``; returns the readable summary."""
-    return render_into(ctx, ctx.params.render, ctx.paths.dataset / DEPTH_DIR)
+    return render_into(ctx, ctx.params.render, ctx.paths.depth_dir)
 
 
 def render_into(ctx: StageContext, params: RenderParams, out_dir, keep_episodes=None) -> dict[str, Any]:
@@ -349,5 +291,3 @@ def summarise(tables: dict[int, pa.Table], n_episodes: int, n_shards: int, out_d
         "written to": str(out_dir),
     }
 
-
-STAGES.add(STAGE, Stage(STAGE, "synthetic Kinect depth frames of every episode's final scene", run))

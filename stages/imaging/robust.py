@@ -16,14 +16,11 @@ import numpy as np
 
 from pipeline.artefacts import read_parquet
 from pipeline.errors import ConfigError
-from pipeline.stage import STAGES, Stage, StageContext
-from stages.learning.evaluate import ROBUST
-from stages.models.split import validation_mask
+from pipeline.stage import StageContext
 from stages.imaging.preprocess import preprocess_from
 from stages.imaging.render import render_into
+from stages.models.split import validation_mask
 from stages.tasks import TASKS
-
-DEPTH_ROBUST = "depth_robust"
 
 
 def run_render(ctx: StageContext) -> dict[str, Any]:
@@ -35,12 +32,10 @@ def run_render(ctx: StageContext) -> dict[str, Any]:
     train = ctx.params.train
     keep = episodes[validation_mask(episodes, train.validation_share, train.split_seed)]
     params = ctx.params.render.model_copy(update={"seed": seed})
-    return render_into(ctx, params, ctx.paths.dataset / DEPTH_ROBUST, keep_episodes=set(np.asarray(keep).tolist()))
+    return render_into(ctx, params, ctx.paths.depth_robust_dir, keep_episodes=set(np.asarray(keep).tolist()))
 
 
 def run_preprocess(ctx: StageContext) -> dict[str, Any]:
-    return preprocess_from(ctx, ctx.paths.dataset / DEPTH_ROBUST, ctx.paths.dataset / ROBUST)
+    return preprocess_from(ctx, ctx.paths.depth_robust_dir, ctx.paths.preprocessed_robust_dir)
 
 
-STAGES.add("render_robust", Stage("render_robust", "the validation episodes from other views with other noise", run_render))
-STAGES.add("preprocess_robust", Stage("preprocess_robust", "network inputs of the second synthetic test set", run_preprocess))

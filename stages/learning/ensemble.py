@@ -22,7 +22,9 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.errors import ConfigError, StageError
-from pipeline.stage import STAGES, Stage, StageContext
+from pipeline.stage import StageContext
+from stages.models.checkpoint import load_checkpoint, save_checkpoint
+from stages.models.zoo import InputSpec, create_model
 
 STAGE = "ensemble"
 # Checkpoint entries that every member must agree on, and what disagreeing would break.
@@ -62,9 +64,6 @@ def _check_agreement(names: list[str], metas: list[dict[str, Any]]) -> None:
 
 
 def run(ctx: StageContext) -> dict[str, Any]:
-    from stages.models import InputSpec, create_model
-    from stages.models.checkpoint import load_checkpoint, save_checkpoint
-
     ensembles = ctx.params.train.ensembles
     if ctx.variant is None or ctx.variant not in ensembles:
         known = ", ".join(sorted(ensembles)) or "none"
@@ -106,6 +105,3 @@ def run(ctx: StageContext) -> dict[str, Any]:
             "input channels": ", ".join(channels), "classes": ", ".join(first["classes"]),
             "written to": str(out / "model.pt")}
 
-
-STAGES.add(STAGE, Stage(STAGE, "average trained classifiers of a task into one model (train.ensembles)", run,
-                        takes_variant=True))

@@ -21,33 +21,24 @@ import time
 from typing import Any
 
 import numpy as np
-from pydantic import Field
+import torch
 
-from pipeline.artefacts import atomic_path
-from pipeline.params import Section
-from pipeline.stage import STAGES, Stage, StageContext
+from pipeline.atomic import atomic_path
+from pipeline.stage import StageContext
 from schemas.depth import CLASS_FIRST_MODE
-from stages.config import SECTIONS
+from stages.learning.params import EvaluateParams
+from stages.learning.train import scored_model_dir
+from stages.models.checkpoint import load_checkpoint
+from stages.models.data import PreprocessedDataset
+from stages.models.metrics import classification_scores, segmentation_scores
+from stages.models.split import validation_mask
+from stages.models.trainer import predict_logits
 
 STAGE = "evaluate"
-ROBUST = "preprocessed_robust"
-
-
-class EvaluateParams(Section):
-    """``evaluate``: how presence is judged and how inference is timed."""
-
-    presence_min_pixels: int = Field(20, ge=1, le=100_000, description="pixels a predicted mode needs to count as present")
-    timing_runs: int = Field(50, ge=5, le=10_000, description="timed single-image inferences (median reported)")
-    robust_seed: int = Field(1, ge=0, le=2**31 - 1, description="render.seed of the second synthetic test set")
-
-
-SECTIONS.add(STAGE, EvaluateParams)
 
 
 def inference_ms(model, example, runs: int) -> float:
     """Median milliseconds of one single-image forward pass on one CPU thread."""
-    import torch
-
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
@@ -65,9 +56,6 @@ def inference_ms(model, example, runs: int) -> float:
 
 
 def score(model, meta: dict, data, params: EvaluateParams) -> dict:
-    from stages.models.metrics import classification_scores, segmentation_scores
-    from stages.models.trainer import predict_logits
-
     pred = predict_logits(model, data.x, 64, "cpu").argmax(1).numpy()
     truth = data.y.numpy()
     if meta["kind"] == "classifier":
@@ -108,23 +96,18 @@ def _card(task: str, meta: dict, metrics: dict) -> str:
 
 
 def run(ctx: StageContext) -> dict[str, Any]:
-    from stages.models.checkpoint import load_checkpoint
-    from stages.models.data import PreprocessedDataset
-    from stages.models.split import validation_mask
-    from stages.learning.train import PREPROCESSED, scored_model_dir
-
     out = scored_model_dir(ctx)
     model, meta = load_checkpoint(out / "model.pt")
     target = "image" if meta["kind"] == "classifier" else "pixels"
     channels = tuple(meta["input_spec"]["channels"])
     share, split_seed = meta["params"]["validation_share"], meta["params"]["split_seed"]
-    data = PreprocessedDataset(ctx.paths.dataset / PREPROCESSED, target=target, channels=channels,
+    data = PreprocessedDataset(ctx.paths.preprocessed_dir, target=target, channels=channels,
                                keep_episodes=lambda episodes: validation_mask(episodes, share, split_seed))
     metrics: dict[str, Any] = {"task": ctx.task, "model": meta["model_name"], "kind": meta["kind"],
                                **({"variant": ctx.variant} if ctx.variant else {}),
                                "input_channels": list(channels),
                                "validation": score(model, meta, data, ctx.params.evaluate)}
-    robust_dir = ctx.paths.dataset / ROBUST
+    robust_dir = ctx.paths.preprocessed_robust_dir
     if robust_dir.exists():
         robust = PreprocessedDataset(robust_dir, target=target, channels=channels)
         metrics["robust"] = score(model, meta, robust, ctx.params.evaluate)
@@ -151,6 +134,3 @@ def run(ctx: StageContext) -> dict[str, Any]:
     summary["written to"] = str(out / "metrics.json")
     return summary
 
-
-STAGES.add(STAGE, Stage(STAGE, "score a trained model or variant: DVC metrics, confusion plot, model card", run,
-                        takes_variant=True))

@@ -26,111 +26,30 @@ import os
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any, Literal
+from typing import Any
 
-from pydantic import Field, model_validator
+import numpy as np
+import torch
 
-from pipeline.artefacts import atomic_path, read_parquet
+from pipeline.artefacts import read_parquet
+from pipeline.atomic import atomic_path
 from pipeline.errors import ConfigError, StageError
-from pipeline.params import Section, params_hash
+from pipeline.params import params_hash
 from pipeline.provenance import file_digest
-from pipeline.stage import STAGES, Stage, StageContext
-from stages.config import SECTIONS
-from stages.depth.sobel import SOBEL_INPUT, Channel
-
-if TYPE_CHECKING:  # torch and the models load when the stage runs, not when params are read
-    import numpy as np
-
-    from stages.models.auxiliary import AuxiliaryTargets
-    from stages.models.data import PreprocessedDataset
+from pipeline.stage import StageContext
+from stages.learning.params import TrainParams
+from stages.models.auxiliary import AuxiliaryTargets, auxiliary_targets
+from stages.models.checkpoint import save_checkpoint
+from stages.models.data import PreprocessedDataset
+from stages.models.split import validation_mask
+from stages.models.trainer import TrainConfig, fit, native_bf16
+from stages.models.zoo import MODELS, InputSpec, create_model
+from stages.tasks import TASKS
 
 STAGE = "train"
-PREPROCESSED = "preprocessed"
-
-
-class ModelVariant(Section):
-    """One entry of ``train.variants``: another model of a task."""
-
-    task: str = Field(description="the task whose preprocessed images it learns")
-    model: str = Field(description="registered model name (outcome list)")
-    channels: tuple[Channel, ...] = Field(SOBEL_INPUT, description="input channels, a subset of the task's preprocessed ones")
-    model_kwargs: dict[str, Any] = Field({}, description="keyword arguments of the model builder")
-    epochs: int | None = Field(None, ge=1, le=1000, description="train.epochs for this model (default: train.epochs)")
-    seed: int | None = Field(None, ge=0, description="train.seed for this model (default: train.seed): "
-                                                     "the same model from other initial weights, e.g. for an ensemble")
-
-
-class ModelEnsemble(Section):
-    """One entry of ``train.ensembles``: trained classifiers of a task whose probabilities are averaged."""
-
-    task: str = Field(description="the task whose models it combines")
-    members: tuple[str, ...] = Field(min_length=2, description="the task's own model (its task name) and variants of it")
-
-
-class TrainParams(Section):
-    """``train``: which model each task trains, and how."""
-
-    models: dict[str, str] = Field(
-        {"cuboid_placement": "unet_small", "cuboid_placement_single": "cnn_small",
-         "clutter_placement": "cnn_small", "stacking": "cnn_small"},
-        description="task -> registered model name",
-    )
-    model_kwargs: dict[str, dict[str, Any]] = Field({}, description="task -> keyword arguments of the model builder")
-    channels: tuple[Channel, ...] = Field(SOBEL_INPUT, description="input channels of every task's own model ...")
-    task_channels: dict[str, tuple[Channel, ...]] = Field({}, description="... or, per task, these")
-    variants: dict[str, ModelVariant] = Field({}, description="name -> another model of a task (models/<task>/variants/<name>/)")
-    epochs: int = Field(12, ge=1, le=1000)
-    task_epochs: dict[str, Annotated[int, Field(ge=1, le=1000)]] = Field(
-        {}, description="task -> epochs of its models instead (its variants too, unless they set their own)")
-    batch_size: int = Field(64, ge=1, le=4096)
-    learning_rate: float = Field(2e-3, gt=0.0, le=1.0)
-    weight_decay: float = Field(1e-4, ge=0.0, le=1.0)
-    patience: int = Field(5, ge=1, le=1000, description="epochs without a better validation loss before stopping")
-    validation_share: float = Field(0.05, gt=0.0, lt=1.0, description="share of episodes held out (SPEC A7: 5 %)")
-    split_seed: int = Field(0, ge=0)
-    seed: int = Field(0, ge=0, description="seed of initialisation, shuffling and augmentation")
-    device: Literal["auto", "cpu", "cuda"] = "auto"
-    threads: int = Field(0, ge=0, le=256, description="torch CPU threads (0: one per core)")
-    class_weighting: Literal["none", "sqrt_balanced"] = "sqrt_balanced"
-    flip_augment: bool = True
-    precision: Literal["auto", "fp32", "bf16"] = Field(
-        "auto", description="training forward pass: auto = bf16 autocast where the device has native bf16, else fp32")
-    compile: bool | Literal["auto"] = Field(
-        "auto", description="torch.compile the training steps: auto = models registered as faster compiled, on a CPU "
-                            "with a C++ compiler (the first epoch pays 10 to 30 s to compile, once per input shape)")
-    bn_recalibration_images: int = Field(
-        512, ge=1, le=1_000_000, description="training images whose batch-norm statistics are recomputed before each "
-                                             "validation (stages/models/trainer.py: recalibrate_batch_norm)")
-    channels_last: bool | Literal["auto"] = Field(
-        "auto", description="train in NHWC memory layout, the same arithmetic: auto = the models registered as faster "
-                            "so (unet_small: 25 % more images/s on 2 cores), in fp32 on a CPU (slower under bf16)")
-    aux_features: dict[str, tuple[str, ...]] = Field(
-        {}, description="task -> outcome features its classifiers also regress while training (stages/models/auxiliary.py)")
-    aux_weight: float = Field(1.0, ge=0.0, le=100.0, description="weight of that regression loss beside the cross-entropy")
-    ensembles: dict[str, ModelEnsemble] = Field(
-        {}, description="name -> trained classifiers of a task averaged into one (stages/learning/ensemble.py: models/<task>/ensembles/<name>/)")
-
-    @model_validator(mode="after")
-    def _ensemble_members(self) -> "TrainParams":
-        for name, ensemble in self.ensembles.items():
-            if name in self.variants:
-                raise ValueError(f"ensembles.{name}: the name is a variant's too; give the ensemble another")
-            for member in ensemble.members:
-                variant = self.variants.get(member)
-                if member != ensemble.task and (variant is None or variant.task != ensemble.task):
-                    raise ValueError(f"ensembles.{name}.members: {member!r} is neither {ensemble.task!r} (the task's own "
-                                     f"model) nor a variant of it in train.variants")
-            if len(set(ensemble.members)) != len(ensemble.members):
-                raise ValueError(f"ensembles.{name}.members: {list(ensemble.members)} names a model twice")
-        return self
-
-
-SECTIONS.add(STAGE, TrainParams)
 
 
 def resolve_device(name: str) -> str:
-    import torch
-
     if name == "cuda" and not torch.cuda.is_available():
         raise ConfigError("train.device = 'cuda' but no CUDA device is available; use 'auto' or 'cpu'")
     return "cuda" if name == "auto" and torch.cuda.is_available() else ("cpu" if name == "auto" else name)
@@ -143,8 +62,6 @@ def resolve_compile(setting: bool | str, model: str, device: str) -> bool:
         ConfigError: ``train.compile = true`` on a CPU without a C++ compiler, which
             torch's CPU code generator needs.
     """
-    from stages.models import MODELS
-
     has_compiler = any(shutil.which(c) for c in (os.environ.get("CXX", "g++"), "g++", "clang++"))
     if setting == "auto":
         return MODELS.get(model).compiles and device == "cpu" and has_compiler
@@ -163,16 +80,12 @@ def resolve_channels_last(setting: bool | str, model: str, precision: str, devic
     too little to change the weights of its measured defaults for. ``resnet_slim`` is NHWC
     whatever this says (:mod:`stages.models.resnet`).
     """
-    from stages.models import MODELS
-
     if setting == "auto":
         return MODELS.get(model).channels_last and precision == "fp32" and device == "cpu"
     return bool(setting)
 
 
 def chosen_model(params: TrainParams, task: str) -> str:
-    from stages.models import MODELS
-
     if task not in params.models:
         raise ConfigError(f"train.models has no entry for task {task!r}; set train.models.{task}=MODEL "
                           f"(models: {', '.join(MODELS.names())})")
@@ -181,8 +94,6 @@ def chosen_model(params: TrainParams, task: str) -> str:
 
 def trainable(name: str, key: str) -> str:
     """``name`` if it is a registered model that trains; an assembled one (an ensemble) is a ConfigError."""
-    from stages.models import MODELS
-
     if MODELS.get(name).assembled:
         raise ConfigError(f"{key} = {name!r}: that model is assembled from trained models by the ensemble stage "
                           "(train.ensembles), it cannot be trained")
@@ -235,9 +146,6 @@ def scored_model_dir(ctx: StageContext) -> Path:
 
 def auxiliary_of(ctx: StageContext, data: PreprocessedDataset, train: np.ndarray) -> AuxiliaryTargets | None:
     """The auxiliary targets of the task's images (``train.aux_features``), or None without any."""
-    from stages.models.auxiliary import auxiliary_targets
-    from stages.tasks import TASKS
-
     names = tuple(ctx.params.train.aux_features.get(ctx.task, ()))
     if not names or ctx.params.train.aux_weight == 0:
         return None
@@ -249,21 +157,13 @@ def auxiliary_of(ctx: StageContext, data: PreprocessedDataset, train: np.ndarray
 
 
 def run(ctx: StageContext) -> dict[str, Any]:
-    import torch
-
-    from stages.models import MODELS, InputSpec, create_model
-    from stages.models.checkpoint import save_checkpoint
-    from stages.models.data import PreprocessedDataset
-    from stages.models.split import validation_mask
-    from stages.models.trainer import TrainConfig, fit, native_bf16
-
     params: TrainParams = ctx.params.train
     spec_of_run = model_run(ctx)
     name = spec_of_run.model
     kind = MODELS.get(name).kind
     device = resolve_device(params.device)
     torch.set_num_threads(params.threads or os.cpu_count() or 1)
-    folder = ctx.paths.dataset / PREPROCESSED
+    folder = ctx.paths.preprocessed_dir
     data = PreprocessedDataset(folder, target="image" if kind == "classifier" else "pixels", channels=spec_of_run.channels)
     if len(data) < 2:
         raise StageError(f"{folder}: {len(data)} usable images; a {kind} needs at least two")
@@ -316,6 +216,3 @@ def run(ctx: StageContext) -> dict[str, Any]:
         "training images/s": round(result.images_per_s, 1), "written to": str(out / "model.pt"),
     }
 
-
-STAGES.add(STAGE, Stage(STAGE, "train the task's outcome model or a model variant (registry: outcome list)", run,
-                        takes_variant=True))

@@ -1,23 +1,11 @@
-"""Outcome models: a registry of architectures, data, training.
+"""Outcome models: a registry of architectures (:mod:`stages.models.zoo`), their data, training
+and checkpoints.
 
-The registry and the architectures need torch; they load on first use of
-``create_model``, ``list_models``, ``MODELS`` or ``InputSpec`` from this package, so that
-light modules such as :mod:`stages.models.split` import without torch.
+- :mod:`~stages.models.registry`: ``register_model`` and ``create_model``, after timm;
+- :mod:`~stages.models.zoo`: every architecture registered (``small_cnn``, ``segmenter``,
+  ``resnet``, ``ensemble``): import ``MODELS``, ``create_model`` and ``InputSpec`` from it;
+- :mod:`~stages.models.data`, :mod:`~stages.models.split`: the preprocessed images and the
+  split by episode (no torch in ``split``);
+- :mod:`~stages.models.trainer`, :mod:`~stages.models.auxiliary`, :mod:`~stages.models.metrics`,
+  :mod:`~stages.models.checkpoint`: fitting, scoring and saving.
 """
-
-from __future__ import annotations
-
-import importlib
-from typing import Any
-
-_PUBLIC = ("MODELS", "InputSpec", "create_model", "list_models")
-
-__all__ = list(_PUBLIC)
-
-
-def __getattr__(name: str) -> Any:
-    if name not in _PUBLIC:
-        raise AttributeError(f"module 'stages.models' has no attribute {name!r}")
-    registry = importlib.import_module("stages.models.registry")
-    registry.load_architectures()
-    return getattr(registry, name)

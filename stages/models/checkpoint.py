@@ -14,11 +14,11 @@ from typing import Any
 import torch
 from torch import nn
 
-from pipeline.artefacts import atomic_path
+from pipeline.atomic import atomic_path
 from pipeline.errors import InputError
 from pipeline.provenance import git_revision, package_version
 from schemas.depth import PREPROCESSED_V1
-from stages.models.registry import InputSpec, create_model
+from stages.models.zoo import InputSpec, create_model
 
 FORMAT = "outcome-factory.checkpoint"
 VERSION = 1

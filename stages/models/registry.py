@@ -1,8 +1,10 @@
 """The model registry, after timm: builder functions registered by name, one factory.
 
-An architecture is one module with a builder decorated by :func:`register_model`, listed
-in :data:`ARCHITECTURES`; the trainer only calls :func:`create_model` and relies on the narrow interface below, so a
-new architecture never touches the trainer:
+An architecture is one module with a builder decorated by :func:`register_model`,
+imported by :mod:`stages.models.zoo`, where the registry's users import it from (the
+builders register themselves when their module is imported). The trainer only calls
+:func:`create_model` and relies on the narrow interface below, so a new architecture
+never touches the trainer:
 
 - ``forward(x)``: classifiers give logits (N, classes); segmenters logits (N, classes, H, W);
 - ``input_spec``: the :class:`InputSpec` the model expects, which training, evaluation and
@@ -13,7 +15,6 @@ new architecture never touches the trainer:
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -63,16 +64,6 @@ class ModelEntry:
 
 MODELS: Registry[ModelEntry] = Registry("model")
 
-# The modules that define architectures; importing each registers its builders.
-ARCHITECTURES = ("stages.models.ensemble", "stages.models.resnet", "stages.models.segmenter", "stages.models.small_cnn")
-
-
-def load_architectures() -> Registry[ModelEntry]:
-    """Import every architecture module (registering its models) and return the registry."""
-    for module in ARCHITECTURES:
-        importlib.import_module(module)
-    return MODELS
-
 
 def register_model(kind: str, assembled: bool = False, compiles: bool = False,
                    channels_last: bool = False) -> Callable[[Callable[..., nn.Module]], Callable[..., nn.Module]]:
@@ -94,7 +85,7 @@ def register_model(kind: str, assembled: bool = False, compiles: bool = False,
 
 def create_model(name: str, num_classes: int, input_spec: InputSpec | None = None, **kwargs: Any) -> nn.Module:
     """Build the registered model ``name``; keyword arguments set to None keep the model's defaults."""
-    entry = load_architectures().get(name)
+    entry = MODELS.get(name)
     kwargs = {k: v for k, v in kwargs.items() if v is not None}  # a None from params never overrides a default
     model = entry.builder(num_classes=num_classes, input_spec=input_spec or InputSpec(), **kwargs)
     model.kind = entry.kind
@@ -104,6 +95,5 @@ def create_model(name: str, num_classes: int, input_spec: InputSpec | None = Non
 
 def list_models(kind: str | None = None, trainable: bool = False) -> list[str]:
     """Registered model names, of ``kind`` if given; ``trainable``: without the assembled ones."""
-    models = load_architectures()
-    return [n for n in models.names() if (kind is None or models.get(n).kind == kind)
-            and not (trainable and models.get(n).assembled)]
+    return [n for n in MODELS.names() if (kind is None or MODELS.get(n).kind == kind)
+            and not (trainable and MODELS.get(n).assembled)]

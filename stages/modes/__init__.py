@@ -1,1 +1,38 @@
-"""Mode stages: discover failure modes with DBSCAN, key them, and attach corrective actions."""
+"""Mode stages: discover failure modes with DBSCAN, key them, and attach corrective actions.
+
+- ``modes`` (:mod:`stages.modes.discovery`): a scored DBSCAN sweep over the standardised
+  failure features (:mod:`stages.modes.clustering`), readable keys that stay stable across
+  rebuilds (:mod:`stages.modes.keys`), the catalogue ``modes.json``
+  (:mod:`stages.modes.catalogue`);
+- ``labels`` (:mod:`stages.modes.labels`): the labellers' ``labels/<task>.yaml`` checked
+  against the modes, into ``modes/actions.json``.
+"""
+
+from __future__ import annotations
+
+from pipeline.paths import TEMPLATE
+from pipeline.stage import DvcStage, Output, StageSpec
+from stages.modes.params import LabelsParams, ModesParams
+
+MODES = str(TEMPLATE.modes_dir)
+
+STAGES = (
+    StageSpec(
+        "modes", "discover failure modes with DBSCAN and give them stable keys", "stages.modes.discovery:run",
+        section=("modes", ModesParams),
+        dvc=(DvcStage(over="placement", params=("modes",), deps=(str(TEMPLATE.features),), outs=(
+            Output(f"{MODES}/modes.parquet"),
+            Output(f"{MODES}/modes.json", persist=True,
+                   note="persist: the previous catalogue stays in place so that a rebuild can match its modes by "
+                        "centroid and keep their keys."),
+            Output(f"{MODES}/k_distance.csv", kind="plots", plot={"x": "rank_share", "y": "distance", "template": "linear"}),
+            Output(f"{MODES}/sweep.csv", kind="plots", plot={"x": "setting", "y": "score", "template": "bar_horizontal"}),
+        )),),
+    ),
+    StageSpec(
+        "labels", "check the labellers' corrective actions against the modes", "stages.modes.labels:run",
+        section=("labels", LabelsParams),
+        dvc=(DvcStage(over="placement", params=("labels",), deps=(f"{MODES}/modes.json", str(TEMPLATE.labels)),
+                      outs=(Output(f"{MODES}/actions.json"),)),),
+    ),
+)

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from pipeline.artefacts import atomic_path
+from pipeline.atomic import atomic_path
 from pipeline.errors import SchemaError
 from schemas.modes import MODES_JSON_SCHEMA, MODES_JSON_VERSION
 

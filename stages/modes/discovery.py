@@ -15,51 +15,28 @@ from __future__ import annotations
 
 import csv
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
-from pydantic import Field
 from rich.progress import Progress
+from sklearn.preprocessing import StandardScaler
 
-from pipeline.artefacts import atomic_path, read_parquet, write_parquet
+from pipeline.artefacts import read_parquet, write_parquet
+from pipeline.atomic import atomic_path
 from pipeline.errors import SchemaError, StageError
-from pipeline.params import Section, params_hash
+from pipeline.params import params_hash
 from pipeline.provenance import Provenance, file_digest
-from pipeline.stage import STAGES, Stage, StageContext
+from pipeline.stage import StageContext
 from schemas.modes import MODES_V1, NOISE, SUCCESS
 from stages.modes.catalogue import read_catalogue, write_catalogue
-from stages.config import SECTIONS
+from stages.modes.clustering import best, sweep
+from stages.modes.keys import assign_keys, slug
+from stages.modes.params import ModesParams
 from stages.tasks import TASKS
-
-if TYPE_CHECKING:
-    from sklearn.preprocessing import StandardScaler
 
 STAGE = "modes"
 SCORE_DOC = "silhouette of the non-noise failures (standardised) - noise_penalty * noise share"
-
-
-class ModesParams(Section):
-    """``modes``: the DBSCAN sweep, its score and the key rules."""
-
-    min_samples: list[int] = Field([20, 40, 80], min_length=1, description="DBSCAN min_samples candidates")
-    eps_quantiles: list[float] = Field([0.85, 0.9, 0.95], min_length=1, description="quantiles of the k-distance curve")
-    max_noise_share: float = Field(0.10, gt=0.0, le=1.0, description="clusterings with more noise are rejected")
-    noise_penalty: float = Field(1.0, ge=0.0, le=100.0, description="score = silhouette - penalty * noise share")
-    silhouette_sample: int = Field(4000, ge=100, le=1_000_000, description="points sampled for the silhouette")
-    seed: int = Field(0, ge=0, description="seed of the silhouette sample")
-    exemplars: int = Field(12, ge=1, le=1000, description="placements nearest each centroid kept as exemplars")
-    key_min_difference: float = Field(0.5, gt=0.0, le=10.0, description="sd a feature must differ to name a mode")
-    match_max_distance: float = Field(1.5, gt=0.0, le=100.0, description="sd within which a mode keeps an old key")
-
-    def model_post_init(self, _context: Any) -> None:
-        if any(k < 2 for k in self.min_samples):
-            raise ValueError(f"modes.min_samples = {self.min_samples}: every value must be >= 2")
-        if any(not 0.0 < q <= 1.0 for q in self.eps_quantiles):
-            raise ValueError(f"modes.eps_quantiles = {self.eps_quantiles}: every value must lie in (0, 1]")
-
-
-SECTIONS.add(STAGE, ModesParams)
 
 
 def _previous(path: Path, features: list[str], scaler: StandardScaler) -> tuple[list[str], np.ndarray, str]:
@@ -98,13 +75,6 @@ def _write_plots(modes_dir: Path, curves: dict[int, np.ndarray], records: list[d
 
 
 def run(ctx: StageContext) -> dict[str, Any]:
-    # scikit-learn and SciPy here, not at the top: every stage process imports this module
-    # (for its params section), and they take about a second to import
-    from sklearn.preprocessing import StandardScaler
-
-    from stages.modes.clustering import best, sweep
-    from stages.modes.keys import assign_keys, slug
-
     task = TASKS.get(ctx.task)
     params: ModesParams = ctx.params.modes
     paths = ctx.paths
@@ -192,5 +162,3 @@ def run(ctx: StageContext) -> dict[str, Any]:
     summary["written to"] = str(paths.modes_dir)
     return summary
 
-
-STAGES.add(STAGE, Stage(STAGE, "discover failure modes with DBSCAN and give them stable keys", run))

@@ -11,32 +11,21 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
-from pydantic import Field
 from ruamel.yaml import YAML
+from ruamel.yaml.comments import CommentedMap
 from ruamel.yaml.error import YAMLError
 
-from pipeline.artefacts import atomic_path
+from pipeline.atomic import atomic_path
 from pipeline.errors import InputError, StageError
-from pipeline.params import Section
 from pipeline.provenance import file_digest
 from pipeline.registry import did_you_mean
-from pipeline.stage import STAGES, Stage, StageContext
+from pipeline.stage import StageContext
 from stages.modes.catalogue import mode_keys, read_catalogue
-from stages.config import SECTIONS
 
 STAGE = "labels"
 UNLABELLED = "UNLABELLED"
-
-
-class LabelsParams(Section):
-    """``labels``: what to do with a label whose mode no longer exists."""
-
-    orphans: Literal["fail", "warn"] = Field("fail", description="fail the pipeline or warn on orphaned labels")
-
-
-SECTIONS.add(STAGE, LabelsParams)
 
 
 def _yaml() -> YAML:
@@ -83,8 +72,6 @@ def set_label(path: Path, keys: list[str], key: str, action: str) -> None:
     yaml = _yaml()
     data = yaml.load(path.read_text()) if path.exists() else None
     if data is None:
-        from ruamel.yaml.comments import CommentedMap
-
         data = CommentedMap()
     data[key] = action.strip()
     with atomic_path(path) as tmp, open(tmp, "w") as handle:
@@ -114,5 +101,3 @@ def run(ctx: StageContext) -> dict[str, Any]:
     summary["written to"] = str(paths.modes_dir / "actions.json")
     return summary
 
-
-STAGES.add(STAGE, Stage(STAGE, "check the labellers' corrective actions against the modes", run))

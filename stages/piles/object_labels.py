@@ -2,73 +2,23 @@
 
 The per-object half of the ``stiction`` stage (:mod:`stages.piles.stiction`), also used
 by the perception path (:mod:`stages.piles.perception`); its parameters are the
-``stiction`` section of ``params.yaml``. Frames: the COM frame sits at the object's
+``stiction`` section of ``params.yaml`` (:class:`stages.piles.params.StictionParams`). Frames: the COM frame sits at the object's
 centre of mass with world axes (z up); forces in N, torques in N m, lengths in m.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
-from pydantic import Field
 
 from pipeline.errors import InputError
-from pipeline.params import Section
-from stages.config import SECTIONS
-from stages.stiction import (
-    GPIS, ExtractionVector, GraspLimits, StictionProblem, fibonacci_sphere, grasp_in_com, holds_at_rest,
-    manifold_wrenches, sample_manifold, stiction_distance, viable_extraction_set,
-)
-from stages.tasks.piles.pull import PullParams
-
-SECTION = "stiction"
-
-
-class GpisParams(Section):
-    """``stiction.gpis``: the implicit surface fit (:meth:`stages.stiction.gpis.GPIS.fit`).
-
-    Why smoother than the fit's own defaults (0.5, 0.01): perturbed samples scatter by
-    about 15 % of their distance, some 0.3 in potential units; a surface that follows the
-    scatter puts its closest point at the luckiest draw, 10-20 % below the unperturbed
-    manifold (measured on the default piles). Noise 0.2 and length 1.2 fit the mean.
-    """
-
-    length_scale: float = Field(1.2, gt=0.0, le=10.0, description="RBF length, units of the median sample distance")
-    noise: float = Field(0.2, gt=0.0, le=1.0, description="variance of the potential at the samples")
-    offset: float = Field(0.5, gt=0.0, le=5.0, description="distance of the +-1 training points")
-    optimize: bool = False
-    refine: Literal["local", "nelder-mead", "none"] = "local"  # see closest_point
-
-
-class GraspParams(Section):
-    """``stiction.grasp``: the system's grasp wrench limits W_g^c (SPEC B)."""
-
-    max_force_n: float = Field(150.0, gt=0.0, le=1e6, description="largest force at the grasp (N)")
-    max_torque_nm: float = Field(15.0, gt=0.0, le=1e6, description="largest torque at the grasp (N m)")
-
-
-class StictionParams(Section):
-    """``stiction`` in ``params.yaml``."""
-
-    seed: int = Field(0, ge=0, le=2**63 - 1, description="pile e perturbs from (seed, '<task>.stiction', e)")
-    shard_piles: int = Field(10, ge=1, le=100_000, description="piles per dask task (changes no table byte)")
-    directions: int = Field(32, ge=8, le=4096, description="Fibonacci extraction directions")
-    repeats: int = Field(1, ge=1, le=100, description="perturbed samples per direction")
-    sigma_mass: float = Field(0.1, ge=0.0, le=1.0, description="relative std of every mass and load")
-    sigma_mu: float = Field(0.05, ge=0.0, le=1.0, description="std of every friction coefficient")
-    sigma_angle_rad: float = Field(0.05, ge=0.0, le=1.0, description="std of every contact normal's tilt (rad)")
-    sharing: Literal["lever", "equal", "full"] = "lever"
-    side_tolerance: float = Field(0.05, ge=0.0, le=1.0, description="|n_z| below which a contact is a side contact")
-    near_contact_m: float = Field(0.01, ge=0.0, le=0.1, description="non-touching pairs this close are edges too (m)")
-    bound_sigmas: float = Field(2.0, ge=0.0, le=10.0, description="bound = magnitude + this many std")
-    gpis: GpisParams = GpisParams()
-    grasp: GraspParams = GraspParams()
-    pull: PullParams = PullParams()
-
-
-SECTIONS.add(SECTION, StictionParams)
+from stages.piles.params import StictionParams
+from stages.stiction.directions import fibonacci_sphere
+from stages.stiction.gpis import GPIS, ExtractionVector, sample_manifold
+from stages.stiction.grasp import GraspLimits, grasp_in_com, manifold_wrenches, viable_extraction_set
+from stages.stiction.manifold import StictionProblem, holds_at_rest, stiction_distance
 
 
 def top_grasp(model, data, body: int, size: tuple[float, float, float]) -> np.ndarray:

@@ -34,63 +34,31 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
-from pydantic import Field
+from scipy.spatial import cKDTree
 from threadpoolctl import threadpool_limits
 
 from pipeline.artefacts import read_parquet, write_parquet
 from pipeline.errors import InputError
-from pipeline.params import FloatRange, Section, params_hash
+from pipeline.params import params_hash
 from pipeline.provenance import Provenance, file_digest
 from pipeline.runner import Shard, episode_rng, make_shards, run_shards
-from pipeline.stage import STAGES, Stage, StageContext
+from pipeline.stage import StageContext
 from schemas.stiction import PERCEPTION_V1, STICTION_V1
-from stages.config import SECTIONS
+from stages.piles.object_labels import label_problem
+from stages.piles.params import PilePerceptionParams, StictionParams
 from stages.piles.singulation import Candidate, estimate_all, singulate, world_points
-from stages.stiction import GROUND, Body, Contact, WrenchGraph
-from stages.piles.object_labels import StictionParams, label_problem
-from stages.piles.stiction import check_rows, ok_piles, stiction_path
+from stages.piles.stiction import STAGE as STICTION
+from stages.piles.stiction import check_rows, ok_piles
+from stages.stiction.graph import GROUND, Body, Contact, WrenchGraph
 from stages.tasks import TASKS
 from stages.tasks.physics import PhysicsParams
+from stages.tasks.piles.task import final_scene
 
 STAGE = "pile_perception"
 
 
-class PilePerceptionParams(Section):
-    """``pile_perception`` in ``params.yaml`` (m, degrees, kg/m^3)."""
-
-    seed: int = Field(0, ge=0, le=2**63 - 1, description="pile e draws camera and noise from (seed, '<task>.perception', e)")
-    shard_piles: int = Field(10, ge=1, le=100_000, description="piles per dask task (changes no table byte)")
-    width_px: int = Field(320, ge=32, le=4096, description="image width; the focal length scales with it (Kinect FOV)")
-    height_px: int = Field(240, ge=24, le=4096, description="image height")
-    distance_m: FloatRange(0.3, 20.0) = (1.3, 1.8)
-    elevation_deg: FloatRange(5.0, 90.0) = (50.0, 80.0)
-    azimuth_deg: FloatRange(-360.0, 360.0) = (-180.0, 180.0)
-    plane_threshold_m: float = Field(0.015, gt=0.0, le=0.5, description="points this close to the plane are ground")
-    voxel_m: float = Field(0.012, gt=0.0, le=0.5, description="voxel grid of the singulation")
-    cluster_eps_m: float = Field(0.03, gt=0.0, le=1.0, description="DBSCAN neighbourhood radius")
-    min_points: int = Field(60, ge=4, le=100_000, description="voxels a candidate needs")
-    concave_tolerance: float = Field(0.15, ge=0.0, le=2.0, description="(n_i - n_j) . d below -this is a concave crease")
-    density_kg_m3: float = Field(600.0, gt=0.0, le=1e5, description="assumed density: mass = hull volume x this")
-    assumed_mu: float = Field(0.5, ge=0.0, le=5.0, description="friction coefficient assumed at every contact")
-    adjacency_m: float = Field(0.03, gt=0.0, le=1.0, description="candidates this close touch")
-    ground_contact_m: float = Field(0.03, ge=0.0, le=1.0, description="a candidate this close to the plane stands on it")
-    sigma_mass: float = Field(0.3, ge=0.0, le=1.0, description="relative std of estimated masses")
-    sigma_mu: float = Field(0.15, ge=0.0, le=1.0, description="std of the assumed friction")
-    sigma_angle_rad: float = Field(0.15, ge=0.0, le=1.0, description="std of the assumed (vertical) normals' tilt")
-
-
-SECTIONS.add(STAGE, PilePerceptionParams)
-
-
-def perception_path(root, task: str):
-    """``datasets/<task>/perception.parquet`` under ``root``."""
-    return stiction_path(root, task).with_name("perception.parquet")
-
-
 def _graph(cands: list[Candidate], params: PilePerceptionParams) -> WrenchGraph:
     """The wrench graph of the candidates: proximity edges, vertical normals (module docstring)."""
-    from scipy.spatial import cKDTree
-
     up = np.array([0.0, 0.0, 1.0])
     bodies = [Body(f"c{k}", c.mass_kg, c.com) for k, c in enumerate(cands)]
     contacts = []
@@ -112,8 +80,6 @@ def _graph(cands: list[Candidate], params: PilePerceptionParams) -> WrenchGraph:
 def perceive_pile(episode: dict, objects: list[dict], truth: dict, physics: PhysicsParams,
                   params: PilePerceptionParams, stiction: StictionParams, rng: np.random.Generator) -> list[dict]:
     """Rows of :data:`PERCEPTION_V1` for one pile; ``truth`` maps object -> its stiction row."""
-    from stages.tasks.piles.task import final_scene
-
     model, data = final_scene(episode, objects, physics)
     cloud = world_points(model, data, objects, params, rng)
     cands = estimate_all(singulate(cloud, params), cloud, params)
@@ -182,14 +148,12 @@ def summarise(table: pa.Table) -> dict[str, Any]:
 
 
 def run(ctx: StageContext) -> dict[str, Any]:
-    from stages.piles.stiction import STAGE as STICTION
-
     task = TASKS.get(ctx.task)
     params: PilePerceptionParams = ctx.params.pile_perception
     paths = ctx.paths
     episodes = read_parquet(paths.episodes_table, task.episode_schema)
     objects = read_parquet(paths.objects_table, task.object_schema)
-    truth_path = stiction_path(ctx.root, ctx.task)
+    truth_path = ctx.paths.stiction_table
     if not truth_path.exists():
         raise InputError(f"{truth_path}: not found; run 'outcome run {STICTION} --task {ctx.task}' first")
     truth: dict[int, dict[int, dict]] = {}
@@ -210,8 +174,6 @@ def run(ctx: StageContext) -> dict[str, Any]:
                                 ctx.params.simulate.physics),
         inputs={str(p.relative_to(ctx.root)): file_digest(p) for p in inputs},
     )
-    out = write_parquet(perception_path(ctx.root, ctx.task), table, PERCEPTION_V1, provenance)
+    out = write_parquet(ctx.paths.perception_table, table, PERCEPTION_V1, provenance)
     return {**summarise(table), "written to": str(out)}
 
-
-STAGES.add(STAGE, Stage(STAGE, "stiction labels of pile objects from a noisy depth image", run))

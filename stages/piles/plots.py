@@ -23,32 +23,24 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 import pyarrow.csv as pacsv
-from pydantic import Field
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
-from pipeline.artefacts import atomic_path, read_parquet
+from pipeline.artefacts import read_parquet
+from pipeline.atomic import atomic_path
 from pipeline.errors import InputError
-from pipeline.params import Section
-from pipeline.stage import STAGES, Stage, StageContext
+from pipeline.stage import StageContext
 from schemas.stiction import CHECKED_PULLS, STICTION_V1
-from stages.config import SECTIONS
-from stages.stiction import WrenchGraph, fibonacci_sphere, stiction_distances
-from stages.piles.stiction import ok_piles, stiction_path
+from stages.piles.params import StictionPlotsParams
+from stages.piles.stiction import ok_piles
+from stages.stiction.directions import fibonacci_sphere
+from stages.stiction.graph import WrenchGraph
+from stages.stiction.manifold import stiction_distances
 from stages.tasks import TASKS
 from stages.tasks.piles.contacts import graph_inputs
+from stages.tasks.piles.task import final_scene
 
 STAGE = "stiction_plots"
-
-
-class StictionPlotsParams(Section):
-    """``stiction_plots`` in ``params.yaml``."""
-
-    episode: int = Field(-1, ge=-1, description="pile whose manifold is drawn (-1: see the module docstring)")
-    object: int = Field(-1, ge=-1, description="object of that pile (-1: the one with the most loads)")
-    directions: int = Field(400, ge=8, le=20_000, description="Fibonacci directions of the drawn manifold")
-    cap_factor: float = Field(3.0, gt=1.0, le=100.0, description="never-moving directions drawn at this x median")
-
-
-SECTIONS.add(STAGE, StictionPlotsParams)
 
 
 def _pick(table: pa.Table, params: StictionPlotsParams) -> tuple[int, int]:
@@ -71,8 +63,6 @@ def _pick(table: pa.Table, params: StictionPlotsParams) -> tuple[int, int]:
 
 def manifold_points(ctx: StageContext, episode: int, obj: int, params: StictionPlotsParams) -> tuple[pa.Table, float]:
     """The drawn manifold (columns of ``manifold.csv``) and its cap (N)."""
-    from stages.tasks.piles.task import final_scene
-
     task = TASKS.get(ctx.task)
     piles = ok_piles(read_parquet(ctx.paths.episodes_table, task.episode_schema),
                      read_parquet(ctx.paths.objects_table, task.object_schema))
@@ -99,9 +89,6 @@ def _manifold_png(path, table: pa.Table, row: dict, title: str) -> None:
     """Left: the manifold in force space (3-D). Right: its section by the vertical plane
     through the extraction vector (directions within 12 degrees of it), as in the
     thesis' planar figures: the set of forces that do not move the object is the inside."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg  # here: matplotlib takes 0.5 s to import
-    from matplotlib.figure import Figure
-
     fig = Figure(figsize=(11.0, 5.2))
     FigureCanvasAgg(fig)
     fig.suptitle(title, fontsize=10)
@@ -147,9 +134,6 @@ def _manifold_png(path, table: pa.Table, row: dict, title: str) -> None:
 
 
 def _bound_png(path, table: pa.Table) -> None:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg  # here: matplotlib takes 0.5 s to import
-    from matplotlib.figure import Figure
-
     fig = Figure(figsize=(5.6, 5.0))
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
@@ -174,11 +158,11 @@ def _write(path, writer) -> None:
 
 def run(ctx: StageContext) -> dict[str, Any]:
     params: StictionPlotsParams = ctx.params.stiction_plots
-    stiction = read_parquet(stiction_path(ctx.root, ctx.task), STICTION_V1)
+    stiction = read_parquet(ctx.paths.stiction_table, STICTION_V1)
     episode, obj = _pick(stiction, params)
     row = next(r for r in stiction.to_pylist() if r["episode"] == episode and r["object"] == obj)
     manifold, cap = manifold_points(ctx, episode, obj, params)
-    out = ctx.paths.dataset / "plots"
+    out = ctx.paths.plots_dir
     title = (f"pile {episode}, object {obj} ({row['shape']}, {row['mass_kg']:.1f} kg, {row['n_loads']} loads): "
              f"extraction {row['extraction_force_n']:.1f} +- {row['extraction_force_std_n']:.1f} N")
     _write(out / "manifold.csv", lambda p: pacsv.write_csv(manifold, p))
@@ -194,5 +178,3 @@ def run(ctx: StageContext) -> dict[str, Any]:
             "bound held share": round(held / max(checked.num_rows, 1), 4) if math.isfinite(held) else 0.0,
             "written to": str(out)}
 
-
-STAGES.add(STAGE, Stage(STAGE, "manifold of one pile object and bound against true force (PNG and DVC plots)", run))

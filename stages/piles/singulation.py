@@ -12,11 +12,16 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import open3d as o3d
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from pipeline.errors import InputError
 from schemas.depth import MASK_FIRST_OBJECT
 from stages.depth.camera import Intrinsics, backproject
-from stages.depth.kinect import KinectParams, simulate_kinect
+from stages.depth.kinect import simulate_kinect
+from stages.depth.kinect_params import KinectParams
 from stages.depth.planes import PlaneRemovalParams, remove_ground_plane
 from stages.depth.raycast import raycast
 from stages.depth.viewpoint import look_from
@@ -94,13 +99,6 @@ def singulate(cloud: Cloud, params) -> list[tuple[np.ndarray, np.ndarray]]:
     if len(cloud.points) < params.min_points:
         return []
     pts, labels = _voxels(cloud, params.voxel_m)
-    # here, not at the top: every stage process imports this module, and Open3D and
-    # scipy.spatial take 0.7 and 0.5 s to import
-    import open3d as o3d
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-    from scipy.spatial import cKDTree
-
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
     pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=3.0 * params.voxel_m, max_nn=24))
     pcd.orient_normals_towards_camera_location(cloud.camera)
@@ -152,8 +150,6 @@ class Candidate:
 
 def _hull(points: np.ndarray) -> tuple[float, np.ndarray] | None:
     """Volume (m^3) and centroid of the convex hull (tetrahedra from an inner point); None if flat."""
-    from scipy.spatial import ConvexHull, QhullError
-
     try:
         hull = ConvexHull(points)
     except QhullError:

@@ -27,7 +27,6 @@ from __future__ import annotations
 import functools
 import math
 from collections import Counter
-from pathlib import Path
 from typing import Any
 
 import dask
@@ -40,24 +39,25 @@ from pipeline.errors import ConfigError, InputError, StageError
 from pipeline.params import params_hash
 from pipeline.provenance import Provenance, file_digest
 from pipeline.runner import Shard, episode_rng, make_shards, run_shards
-from pipeline.stage import STAGES, Stage, StageContext
+from pipeline.stage import StageContext
 from schemas.piles import PILE_OBJECTS_V1
 from schemas.stiction import CHECKED_PULLS, STICTION_V1
-from stages.stiction import WrenchGraph, fibonacci_sphere
-from stages.piles.object_labels import SECTION, StictionParams, label_problem, top_grasp
+from stages.piles.object_labels import label_problem, top_grasp
+from stages.piles.params import StictionParams
+from stages.stiction.directions import fibonacci_sphere
+from stages.stiction.graph import WrenchGraph
 from stages.tasks import TASKS
 from stages.tasks.physics import PhysicsParams
 from stages.tasks.piles.contacts import graph_inputs
 from stages.tasks.piles.pull import PullTest
+from stages.tasks.piles.task import final_scene
 
-STAGE = SECTION  # the stage and its params section share the name
+STAGE = "stiction"
 
 
 def label_pile(episode: dict, objects: list[dict], physics: PhysicsParams, params: StictionParams,
                rng: np.random.Generator) -> list[dict[str, Any]]:
     """Rows of :data:`STICTION_V1` for one pile at rest (``objects`` in index order)."""
-    from stages.tasks.piles.task import final_scene
-
     model, data = final_scene(episode, objects, physics)
     n = len(objects)
     bodies, contacts, _ = graph_inputs(model, data, n, params.side_tolerance, params.near_contact_m)
@@ -146,11 +146,6 @@ def ok_piles(episodes: pa.Table, objects: pa.Table) -> list[tuple[dict, list[dic
     return piles
 
 
-def stiction_path(root: Path, task: str) -> Path:
-    """``datasets/<task>/stiction.parquet`` under ``root``."""
-    return Path(root) / "datasets" / task / "stiction.parquet"
-
-
 def summarise(table: pa.Table) -> dict[str, Any]:
     """Counts, the share of checked objects whose bound held and the median bound/true ratio."""
     rows = table.to_pylist()
@@ -190,8 +185,6 @@ def run(ctx: StageContext) -> dict[str, Any]:
         params_hash=params_hash(params.model_dump(mode="json", exclude={"shard_piles"}), physics),
         inputs={str(p.relative_to(ctx.root)): file_digest(p) for p in (paths.episodes_table, paths.objects_table)},
     )
-    out = write_parquet(stiction_path(ctx.root, ctx.task), table, STICTION_V1, provenance)
+    out = write_parquet(ctx.paths.stiction_table, table, STICTION_V1, provenance)
     return {**summarise(table), "written to": str(out)}
 
-
-STAGES.add(STAGE, Stage(STAGE, "extraction vectors of pile objects, checked by MuJoCo pull tests", run))

@@ -17,7 +17,7 @@ import pyarrow.compute as pc
 from pipeline.artefacts import read_parquet, write_parquet
 from pipeline.params import params_hash
 from pipeline.provenance import Provenance, file_digest
-from pipeline.stage import STAGES, Stage, StageContext
+from pipeline.stage import StageContext
 from stages.tasks import TASKS
 
 STAGE = "features"
@@ -45,5 +45,3 @@ def run(ctx: StageContext) -> dict[str, Any]:
         "written to": str(paths.features),
     }
 
-
-STAGES.add(STAGE, Stage(STAGE, "outcome features and success of every placement", run))

@@ -19,16 +19,16 @@ from typing import Any
 
 import pyarrow as pa
 
-from pipeline.artefacts import staged_dir, write_parquet
+from pipeline.artefacts import write_parquet
+from pipeline.atomic import staged_dir, write_bytes_atomic
 from pipeline.errors import StageError
-from pipeline.mcap_io import write_bytes_atomic
 from pipeline.params import Section, params_hash
 from pipeline.provenance import Provenance
 from pipeline.runner import Shard, episode_rng, episode_seed, make_shards, run_shards
-from pipeline.stage import STAGES, Stage, StageContext
-from stages.config import SimulateParams, task_params
-from stages.tasks import TASKS
+from pipeline.stage import StageContext
+from stages.placement.params import SimulateParams
 from stages.placement.trajectory_mcap import trajectory_shard
+from stages.tasks import TASKS
 
 STAGE = "simulate"
 
@@ -61,7 +61,7 @@ def simulate_shard(
 def run(ctx: StageContext) -> dict[str, Any]:
     task = TASKS.get(ctx.task)
     sim: SimulateParams = ctx.params.simulate
-    tparams = task_params(ctx.params, ctx.task)
+    tparams = ctx.task_params
     paths = ctx.paths
     provenance = Provenance(
         schema="", schema_version=0, stage=STAGE, params_hash=params_hash(sim.content_fields(), tparams)
@@ -99,5 +99,3 @@ def run(ctx: StageContext) -> dict[str, Any]:
         "written to": str(paths.episodes_dir),
     }
 
-
-STAGES.add(STAGE, Stage(STAGE, "simulate perturbed episodes of a task in MuJoCo", run))

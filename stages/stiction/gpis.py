@@ -25,19 +25,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import brentq, minimize, minimize_scalar
+from scipy.spatial import cKDTree
+from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 
 from pipeline.errors import ConfigError, InputError
 from stages.stiction.manifold import CONE_EDGES, ContactForce, StictionProblem, stiction_distance
 
 # scikit-learn and SciPy's optimisers are imported where they are used: every stage process
 # imports this module (for the stiction params section), and they take about 1.5 s to import.
-if TYPE_CHECKING:
-    from sklearn.gaussian_process import GaussianProcessRegressor
-
 FloatArray = NDArray[np.float64]
 
 
@@ -172,8 +172,6 @@ def _off_surface(x: FloatArray, rays: FloatArray, offset: float) -> tuple[FloatA
     ``-min(1, e / offset)`` with ``e`` the distance to the nearest surface sample, since a
     radial depth overstates the distance where a ray meets the surface obliquely.
     """
-    from scipy.spatial import cKDTree  # here: every stage process imports this module; scipy.spatial takes 0.5 s
-
     rho = np.linalg.norm(x, axis=1)
     counts = np.floor(rho / offset - 0.5).astype(int)
     inner = [p - offset * np.arange(1, k + 1)[:, None] * u for p, u, k in zip(x, rays, counts) if k >= 1]
@@ -194,8 +192,6 @@ class GPIS:
         self._x = gpr.X_train_
         self._x2 = (self._x * self._x).sum(1)
         self._alpha = gpr.alpha_.ravel()
-        from sklearn.gaussian_process.kernels import WhiteKernel
-
         kernel = gpr.kernel_
         # Optimised fits carry the noise as a WhiteKernel: C * RBF + White.
         optimised = isinstance(kernel.k2, WhiteKernel)
@@ -240,9 +236,6 @@ class GPIS:
         x, rays = pts / scale, pts / r[:, None]
         off_x, off_y = _off_surface(x, rays, offset)
         xs, ys = [x, off_x], [np.zeros(len(x)), off_y]
-        from sklearn.gaussian_process import GaussianProcessRegressor
-        from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
-
         if optimize:
             kernel = ConstantKernel(1.0, (1e-2, 1e2)) * RBF(length_scale, (1e-2, 1e2)) + WhiteKernel(noise, (1e-8, 1.0))
             gpr = GaussianProcessRegressor(kernel, alpha=1e-10, optimizer="fmin_l_bfgs_b")
@@ -315,8 +308,6 @@ class GPIS:
         if first[0] < 0:
             return math.inf
         i = int(first[0])
-        from scipy.optimize import brentq
-
         f = lambda s: float(self.mean(s * u)[0])  # noqa: E731 - scalar view for brentq
         return float(brentq(f, t[i], t[i + 1], xtol=1e-10 * self.scale))
 
@@ -345,8 +336,6 @@ class GPIS:
         return ExtractionVector(best, d if bounded else math.inf, point, var, std, bounded)
 
     def _refine(self, start: FloatArray, root: float) -> FloatArray:
-        from scipy.optimize import minimize, minimize_scalar
-
         def cost(v: FloatArray) -> float:
             return min(self.ray_root(v), 1e6 * self.scale) if np.linalg.norm(v) > 1e-9 else 1e6 * self.scale
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import pyarrow as pa
@@ -19,6 +19,8 @@ import pyarrow as pa
 from pipeline.params import Section
 from pipeline.registry import Registry
 from schemas.table import McapProfile, TableSchema
+
+GROUND_RGBA = (0.55, 0.4, 0.25, 1.0)  # the ground of every task, in MuJoCo scenes and the trajectory view
 
 
 @dataclass(frozen=True)
@@ -101,6 +103,8 @@ class Task:
         render_scene: ``(episode row, object rows, physics params) -> RenderScene``, the same
             geometry as ``final_scene`` from models compiled once per process; ``render``
             uses it when set (compiling a mesh scene can cost as much as casting its rays).
+        kind: which stages run on it: ``placement`` (simulate, features, modes, labels, the
+            imaging and learning stages) or ``pile`` (simulate and the pile stages).
     """
 
     name: str
@@ -119,6 +123,7 @@ class Task:
     preflight: Callable[[Section], Any] | None = None
     scene_before_release: Callable[[list[dict]], list[dict]] | None = None
     render_scene: Callable[..., RenderScene] | None = None
+    kind: Literal["placement", "pile"] = "placement"
 
     def default_params(self) -> Section:
         return self.params_model(**self.defaults)

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
+import numpy as np
 from pydantic import Field
 
 from pipeline.params import Section
@@ -84,3 +86,21 @@ class Container:
             SceneBox(f"{frame}/{name}", frame, p, (1.0, 0.0, 0.0, 0.0), tuple(2 * v for v in s), CONTAINER_RGBA)
             for name, p, s in self.parts()
         ]
+
+
+def sample_container(p: Any, rng: np.random.Generator) -> tuple[Container, np.ndarray]:
+    """The container of SPEC A1: per-axis scale of ``p.nominal_container``, pose uniform in SE(2).
+
+    Draws, in this order: the scale (3,), x and y (m), yaw (rad). Any params with the
+    fields ``container_scale``, ``ground_half_extent_m`` and ``nominal_container`` do.
+    """
+    scale = rng.uniform(*p.container_scale, size=3)
+    e = p.ground_half_extent_m
+    x, y = rng.uniform(-e, e, size=2)
+    yaw = rng.uniform(-math.pi, math.pi)
+    nominal = p.nominal_container
+    container = Container(
+        float(x), float(y), float(yaw),
+        nominal.inner_x_m * scale[0], nominal.inner_y_m * scale[1], nominal.height_m * scale[2], nominal.wall_m,
+    )
+    return container, scale

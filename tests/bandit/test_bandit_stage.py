@@ -11,11 +11,11 @@ import pytest
 
 from pipeline.artefacts import read_parquet, read_provenance
 from pipeline.params import params_hash
-from pipeline.stage import STAGES, StageContext
+from pipeline.stage import StageContext
 from schemas.bandit import EXCAVATION_SUMMARY_V1, EXCAVATION_TRACE_V1, MOBILITY_SUMMARY_V1, MOBILITY_TRACE_V1
 from stages.bandit import stage
 from stages.bandit.params import BanditParams, MobilityParams
-from stages.config import SECTIONS
+from stages.catalogue import STAGES
 
 
 def _small() -> BanditParams:
@@ -34,7 +34,7 @@ def test_stage_writes_every_artefact(produced) -> None:
     root, summary = produced
     params = _small()
     out = root / "datasets" / "bandit"
-    assert STAGES.get("bandit").needs_task is False and SECTIONS.get("bandit") is BanditParams
+    assert STAGES.get("bandit").needs_task is False and STAGES.get("bandit").section == ("bandit", BanditParams)
     mobility = read_parquet(out / "mobility_trace.parquet", MOBILITY_TRACE_V1)
     assert mobility.num_rows == 6 * 4 * 60
     rows = read_parquet(out / "mobility_summary.parquet", MOBILITY_SUMMARY_V1).to_pylist()

@@ -7,16 +7,9 @@ import pytest
 
 from pipeline.errors import ConfigError, InputError
 from stages.depth.camera import Intrinsics
-from stages.depth.kinect import (
-    KinectParams,
-    depth_step_m,
-    from_millimetres_u16,
-    jitter_nearest,
-    nguyen_sigma_z,
-    simulate_kinect,
-    smooth_field,
-    to_millimetres_u16,
-)
+from stages.depth.effects import jitter_nearest, smooth_field
+from stages.depth.kinect import depth_step_m, from_millimetres_u16, nguyen_sigma_z, simulate_kinect, to_millimetres_u16
+from stages.depth.kinect_params import KinectParams
 from stages.depth.patch_stats import quantisation_step
 
 INTR = Intrinsics()

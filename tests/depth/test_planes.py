@@ -7,7 +7,8 @@ import pytest
 
 from pipeline.errors import ConfigError, InputError
 from stages.depth.camera import Intrinsics, pixel_rays
-from stages.depth.kinect import KinectParams, simulate_kinect
+from stages.depth.kinect import simulate_kinect
+from stages.depth.kinect_params import KinectParams
 from stages.depth.planes import PlaneRemovalParams, fit_plane, plane_distance, remove_ground_plane
 
 INTR = Intrinsics()

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from stages.depth.camera import Intrinsics
-from stages.depth.kinect import KinectParams, simulate_kinect
+from stages.depth.kinect import simulate_kinect
+from stages.depth.kinect_params import KinectParams
 from stages.depth.patch_stats import README_BINS_M, fit_patches, median_sigma_by_depth, quantisation_step
 
 _REPO = Path(__file__).resolve().parents[2]

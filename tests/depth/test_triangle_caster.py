@@ -17,6 +17,7 @@ from stages.tasks.physics import PhysicsParams
 from tests.conftest import REPO
 from tests.depth.test_raycast import DOWN, INTR, OBLIQUE_BOXES, OBLIQUE_POSE, scene
 
+
 def _agreement(a, b) -> float:
     """Share of pixels with the same mask and the same depth to 10 um (both empty counts)."""
     same = (a.mask == b.mask) & np.isclose(a.depth_m, b.depth_m, rtol=0, atol=1e-5, equal_nan=True)

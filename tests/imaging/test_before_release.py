@@ -21,14 +21,15 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from cli.main import main
+from cli.predict import load_container, model_input
 from pipeline.errors import ConfigError, InputError
 from pipeline.stage import StageContext
 from schemas.depth import FLAG_OK, MASK_CONTAINER, MASK_FIRST_OBJECT, MASK_GROUND
-from stages.config import load_project_params
-from stages.models.data import PreprocessedDataset
+from stages.catalogue import load_project_params
 from stages.depth.container_frame import ContainerBox, container_distance
-from cli.predict import load_container, model_input
-from stages.imaging.preprocess import preprocess_from, run as preprocess
+from stages.imaging.preprocess import preprocess_from
+from stages.imaging.preprocess import run as preprocess
+from stages.models.data import PreprocessedDataset
 from stages.tasks.physics import HIDDEN_POSITION_M, rows_before_release
 from tests.conftest import write_params
 

@@ -12,16 +12,24 @@ import pytest
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
-from pipeline.artefacts import read_parquet, read_provenance, table_digest, write_parquet
 from cli.main import main
+from pipeline.artefacts import read_parquet, read_provenance, table_digest, write_parquet
 from pipeline.provenance import Provenance
 from pipeline.runner import RunnerOptions
 from pipeline.stage import StageContext
 from schemas.depth import (
-    CLASS_IGNORE, CLASSES_V1, FLAG_CAMERA_INSIDE, FLAG_OK, FLAG_SEES_NOTHING, FRAMES_MCAP_V2, FRAMES_V2,
-    MASK_CONTAINER, MASK_GROUND, PREPROCESSED_V1,
+    CLASS_IGNORE,
+    CLASSES_V1,
+    FLAG_CAMERA_INSIDE,
+    FLAG_OK,
+    FLAG_SEES_NOTHING,
+    FRAMES_MCAP_V2,
+    FRAMES_V2,
+    MASK_CONTAINER,
+    MASK_GROUND,
+    PREPROCESSED_V1,
 )
-from stages.config import load_project_params
+from stages.catalogue import STAGES, load_project_params
 from tests.conftest import write_params
 
 TASK = "cuboid_placement"
@@ -35,12 +43,8 @@ def run(root: Path, stage: str, *args: str, workers: str = "0") -> int:
 
 def summary(root: Path, stage: str, *overrides: str) -> dict:
     """Run a stage in this process and return its summary dict."""
-    from stages import load_stages
-    from pipeline.stage import STAGES
-
-    load_stages()
     params = load_project_params(root / "params.yaml", ["render.shard_episodes=4", *overrides])
-    return STAGES.get(stage).run(StageContext(stage, params, root, TASK, RunnerOptions(workers=0)))
+    return STAGES.get(stage).load()(StageContext(stage, params, root, TASK, RunnerOptions(workers=0)))
 
 
 @pytest.fixture(scope="module")

@@ -6,9 +6,9 @@ import pytest
 import torch
 
 from pipeline.errors import ConfigError
-from stages.models import InputSpec, create_model
-from stages.models.trainer import TrainConfig, fit
 from stages.learning.train import resolve_compile
+from stages.models.trainer import TrainConfig, fit
+from stages.models.zoo import InputSpec, create_model
 
 SPEC = InputSpec(channels=("gx", "gy", "magnitude"), height=32, width=32)
 

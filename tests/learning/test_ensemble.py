@@ -10,9 +10,9 @@ from pydantic import ValidationError
 
 from pipeline.errors import ConfigError, StageError
 from stages.learning.ensemble import _check_agreement
-from stages.models import InputSpec, create_model, list_models
-from stages.models.checkpoint import load_checkpoint
 from stages.learning.train import TrainParams
+from stages.models.checkpoint import load_checkpoint
+from stages.models.zoo import InputSpec, create_model, list_models
 from tests.conftest import write_params
 from tests.models.test_models import synthetic_preprocessed
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 import torch
 
-from stages.models import InputSpec, create_model
-from stages.models.trainer import TrainConfig, fit
 from stages.learning.train import resolve_channels_last
+from stages.models.trainer import TrainConfig, fit
+from stages.models.zoo import InputSpec, create_model
 
 SPEC = InputSpec(channels=("gx", "gy", "magnitude"), height=32, width=32)
 

@@ -10,9 +10,9 @@ import torch
 from pipeline.artefacts import write_parquet
 from pipeline.errors import ConfigError, StageError
 from pipeline.provenance import Provenance
-from stages.models import InputSpec, create_model
 from stages.models.auxiliary import CLIP_SD, AuxiliaryHead, auxiliary_targets
 from stages.models.trainer import TrainConfig, fit
+from stages.models.zoo import InputSpec, create_model
 from stages.tasks import TASKS
 from tests.conftest import write_params
 from tests.models.test_models import synthetic_preprocessed

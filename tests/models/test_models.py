@@ -14,11 +14,11 @@ from pipeline.artefacts import read_parquet, write_parquet
 from pipeline.errors import InputError, SchemaError
 from pipeline.provenance import Provenance
 from schemas.depth import CLASSES_V1, PREPROCESSED_V1
-from stages.models import InputSpec, create_model, list_models
 from stages.models.checkpoint import load_checkpoint, save_checkpoint
 from stages.models.data import PreprocessedDataset
 from stages.models.split import validation_mask
 from stages.models.trainer import flip_horizontally, recalibrate_batch_norm
+from stages.models.zoo import InputSpec, create_model, list_models
 from tests.conftest import write_params
 
 MODES = ["success", "inside-above-rim", "outside-below-rim"]

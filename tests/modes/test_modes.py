@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
@@ -18,8 +17,8 @@ from pipeline.provenance import Provenance
 from schemas.features import FEATURES_V1
 from schemas.modes import MODES_V1
 from stages.modes.clustering import RadiusNeighbours
-from stages.modes.labels import read_labels, set_label
 from stages.modes.keys import assign_keys, slug
+from stages.modes.labels import read_labels, set_label
 from tests.conftest import SWEEP, TASK, make_dataset, write_params
 
 

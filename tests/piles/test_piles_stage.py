@@ -12,8 +12,6 @@ import yaml
 from pipeline.artefacts import read_parquet, table_digest
 from pipeline.paths import TaskPaths
 from schemas.stiction import PERCEPTION_V1, STICTION_V1
-from stages.piles.perception import perception_path
-from stages.piles.stiction import stiction_path
 from tests.conftest import REPO
 
 pytestmark = [pytest.mark.sim, pytest.mark.slow]
@@ -40,7 +38,7 @@ def test_stiction_tables_agree_across_workers_and_feed_perception_and_plots(tmp_
         assert outcome("run", "simulate", "--task", TASK, "--root", root, "--workers", "0") == 0
     assert outcome("run", "stiction", "--task", TASK, "--root", one, "--workers", "0") == 0
     assert outcome("run", "stiction", "--task", TASK, "--root", two, "--workers", "2") == 0  # a real LocalCluster
-    tables = [read_parquet(stiction_path(root, TASK), STICTION_V1) for root in (one, two)]
+    tables = [read_parquet(TaskPaths(root, TASK).stiction_table, STICTION_V1) for root in (one, two)]
     assert table_digest(tables[0]) == table_digest(tables[1])
     table = tables[0]
     episodes = pq.read_table(TaskPaths(one, TASK).episodes_table).to_pylist()
@@ -49,12 +47,12 @@ def test_stiction_tables_agree_across_workers_and_feed_perception_and_plots(tmp_
     assert table.num_rows == sum(1 for o in objects if o["episode"] in ok) and _finite(table)
 
     assert outcome("run", "pile_perception", "--task", TASK, "--root", one, "--workers", "0") == 0
-    perception = read_parquet(perception_path(one, TASK), PERCEPTION_V1)
+    perception = read_parquet(TaskPaths(one, TASK).perception_table, PERCEPTION_V1)
     assert perception.num_rows > 0 and _finite(perception)
     assert set(perception.column("episode").to_pylist()) <= ok
 
     assert outcome("run", "stiction_plots", "--task", TASK, "--root", one) == 0
-    plots = TaskPaths(one, TASK).dataset / "plots"
+    plots = TaskPaths(one, TASK).plots_dir
     for name in ("manifold.png", "manifold.csv", "bound_vs_true.png", "bound_vs_true.csv"):
         assert (plots / name).stat().st_size > 0
     assert (plots / "manifold.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -63,4 +61,4 @@ def test_stiction_tables_agree_across_workers_and_feed_perception_and_plots(tmp_
 def test_stiction_on_a_task_without_piles_is_a_clear_error(tmp_path, outcome, capsys) -> None:
     root = _root(tmp_path)
     assert outcome("run", "stiction", "--task", "cuboid_placement", "--root", root, "--workers", "0") == 2
-    assert "labels pile tasks" in capsys.readouterr().err
+    assert "does not run on task 'cuboid_placement' (a placement task); it runs on piles" in capsys.readouterr().err

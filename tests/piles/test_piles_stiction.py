@@ -12,10 +12,12 @@ from pipeline.errors import ConfigError, InputError
 from pipeline.params import validate
 from pipeline.runner import episode_rng
 from schemas.stiction import CHECKED_PULLS, STICTION_V1
-from stages.piles.perception import PilePerceptionParams
-from stages.stiction import Body, ContactForce, GraspLimits, StictionProblem, WrenchGraph
 from stages.piles.object_labels import StictionParams, label_problem
+from stages.piles.perception import PilePerceptionParams
 from stages.piles.stiction import label_pile, ok_piles, summarise
+from stages.stiction.graph import Body, WrenchGraph
+from stages.stiction.grasp import GraspLimits
+from stages.stiction.manifold import ContactForce, StictionProblem
 from stages.tasks import TASKS
 from stages.tasks.physics import PhysicsParams
 

@@ -7,7 +7,8 @@ import os
 import pyarrow as pa
 import pytest
 
-from pipeline.artefacts import read_parquet, read_provenance, staged_dir, table_digest, write_parquet
+from pipeline.artefacts import read_parquet, read_provenance, table_digest, write_parquet
+from pipeline.atomic import staged_dir
 from pipeline.errors import SchemaError
 from pipeline.provenance import Provenance
 from schemas.table import Column, TableSchema

@@ -7,7 +7,7 @@ import yaml
 
 from pipeline.errors import ConfigError
 from pipeline.params import apply_overrides, params_hash, parse_override
-from stages.config import load_project_params, project_params_model
+from stages.catalogue import load_project_params, project_params_model
 
 
 def test_defaults_are_the_thesis_scale(repo):

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
-from mcap_protobuf.decoder import DecoderFactory
 from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
 
 from pipeline.artefacts import table_digest
 from pipeline.errors import StageError

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import mujoco
-import numpy as np
 import pytest
 
 from stages.tasks.physics import PhysicsParams, set_sleep, settle, sleep_enabled, static_kinematics, wake_all

@@ -8,8 +8,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from stages.stiction import GROUND, WrenchGraph, stiction_distance
-from stages.stiction.manifold import GRAVITY
+from stages.stiction.graph import GROUND, WrenchGraph
+from stages.stiction.manifold import GRAVITY, stiction_distance
 from stages.tasks.physics import PhysicsParams
 from stages.tasks.piles.contacts import PairContact, _break_cycles, graph_inputs, pair_contacts
 from stages.tasks.piles.shapes import object_from_row

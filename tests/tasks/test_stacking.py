@@ -13,19 +13,19 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 
-import stages.tasks.stacking.task as stacking
 import stages.tasks.stacking.models as stacking_models
+import stages.tasks.stacking.task as stacking
 from pipeline.artefacts import table_digest
 from pipeline.errors import ConfigError, InputError
 from pipeline.paths import TaskPaths
 from pipeline.runner import episode_rng
 from schemas.stacking import STACK_EPISODES_V1, STACK_FEATURES_V1, STACK_OBJECTS_V1, STACKING_STATUSES
-from stages.config import load_project_params
+from stages.catalogue import load_project_params
 from stages.depth.raycast import geom_labels
 from stages.tasks import TASKS
 from stages.tasks.physics import PhysicsParams
-from stages.tasks.stacking.task import StackingParams, StackScene, simulate_scene, stacking_features
 from stages.tasks.stacking.geometry import rest_axis_of
+from stages.tasks.stacking.task import StackingParams, StackScene, simulate_scene, stacking_features
 from stages.tasks.ycb import load_asset
 from tests.conftest import write_params
 

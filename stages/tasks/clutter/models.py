@@ -16,19 +16,16 @@ import contextlib
 import functools
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
 from pipeline.errors import InputError
 from stages.tasks import ycb
+from stages.tasks.base import GROUND_RGBA
+from stages.tasks.clutter.scene import ClutterPlacementParams
 from stages.tasks.container import CONTAINER_PARTS, CONTAINER_RGBA, Container
-from stages.tasks.cuboid.task import GROUND_RGBA
 from stages.tasks.physics import PhysicsParams, free_joint_addresses, pose_at_rest, set_sleep, static_kinematics
-
-if TYPE_CHECKING:
-    from stages.tasks.clutter.scene import ClutterPlacementParams
 
 MANIPULAND_RGBA = (0.95, 0.8, 0.1, 1.0)  # the yellow condiment bottle
 CLUTTER_RGBA = (0.6, 0.6, 0.6, 1.0)

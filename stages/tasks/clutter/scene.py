@@ -12,8 +12,7 @@ from pydantic import Field, field_validator, model_validator
 
 from pipeline.params import FloatRange, IntRange, Section
 from stages.tasks import ycb
-from stages.tasks.container import Container, NominalContainer
-from stages.tasks.cuboid.task import sample_container
+from stages.tasks.container import Container, NominalContainer, sample_container
 from stages.tasks.physics import SLEEP_TOLERANCE_DOC
 
 # The default clutter: the boxes, cans, bowl and mug of the set, less the two flat boxes

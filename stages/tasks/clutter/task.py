@@ -58,7 +58,11 @@ import mujoco
 import numpy as np
 
 from schemas.clutter import (
-    CLUTTER_CLUSTER_FEATURES, CLUTTER_EPISODES_V1, CLUTTER_FEATURE_WORDS, CLUTTER_FEATURES_V1, CLUTTER_OBJECTS_V2,
+    CLUTTER_CLUSTER_FEATURES,
+    CLUTTER_EPISODES_V1,
+    CLUTTER_FEATURE_WORDS,
+    CLUTTER_FEATURES_V1,
+    CLUTTER_OBJECTS_V2,
     CLUTTER_TRAJECTORY,
 )
 from stages.tasks.base import TASKS, EpisodeResult, SceneBox, Task

@@ -28,13 +28,12 @@ from pydantic import Field
 from pipeline.params import FloatRange, IntRange, Section
 from schemas.features import CLUSTER_FEATURES, FEATURE_WORDS, FEATURES_V1
 from schemas.placement import EPISODES_V1, OBJECTS_V1, TRAJECTORY_V1
-from stages.tasks.base import TASKS, EpisodeResult, SceneBox, Task
-from stages.tasks.container import CONTAINER_PARTS, Container, NominalContainer
+from stages.tasks.base import GROUND_RGBA, TASKS, EpisodeResult, SceneBox, Task
+from stages.tasks.container import CONTAINER_PARTS, Container, NominalContainer, sample_container
 from stages.tasks.physics import PhysicsParams, body_contacts, pose_at_rest, settle
 from stages.tasks.placement_features import placement_features
 
 CUBOID_RGBA = (0.6, 0.6, 0.6, 1.0)
-GROUND_RGBA = (0.55, 0.4, 0.25, 1.0)
 
 
 class CuboidPlacementParams(Section):
@@ -49,24 +48,6 @@ class CuboidPlacementParams(Section):
     drop_offset_widths: float = Field(2.0, ge=0.0, le=100.0, description="offset ~ U[-k W, k W]^2 with this k")
     orientation_rad: FloatRange(-2 * math.pi, 2 * math.pi) = (0.0, math.pi)
     release_clearance_m: float = Field(0.05, ge=0.0, le=10.0, description="bounding sphere gap above the rim")
-
-
-def sample_container(p: CuboidPlacementParams, rng: np.random.Generator) -> tuple[Container, np.ndarray]:
-    """The container of SPEC A1: per-axis scale of ``p.nominal_container``, pose uniform in SE(2).
-
-    Draws, in this order: the scale (3,), x and y (m), yaw (rad). Any params with the
-    fields ``container_scale``, ``ground_half_extent_m`` and ``nominal_container`` do.
-    """
-    scale = rng.uniform(*p.container_scale, size=3)
-    e = p.ground_half_extent_m
-    x, y = rng.uniform(-e, e, size=2)
-    yaw = rng.uniform(-math.pi, math.pi)
-    nominal = p.nominal_container
-    container = Container(
-        float(x), float(y), float(yaw),
-        nominal.inner_x_m * scale[0], nominal.inner_y_m * scale[1], nominal.height_m * scale[2], nominal.wall_m,
-    )
-    return container, scale
 
 
 def _model_xml(container: Container, sizes: np.ndarray, physics: PhysicsParams) -> str:

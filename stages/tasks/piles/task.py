@@ -37,12 +37,11 @@ from pydantic import Field, field_validator
 from pipeline.errors import ConfigError
 from pipeline.params import FloatRange, IntRange
 from schemas.piles import PILE_EPISODES_V1, PILE_OBJECTS_V1, PILE_TRAJECTORY_V1, SHAPES
-from stages.tasks.base import TASKS, EpisodeResult, SceneBox, Task
+from stages.tasks.base import GROUND_RGBA, TASKS, EpisodeResult, SceneBox, Task
 from stages.tasks.physics import FINAL_POSE_COLUMNS, PhysicsParams, pose_at_rest, settle
 from stages.tasks.piles.contacts import object_contact_summary
 from stages.tasks.piles.shapes import PileObject, ShapeParams, object_from_row, sample_object
 
-GROUND_RGBA = (0.55, 0.4, 0.25, 1.0)
 OBJECT_RGBA = (0.62, 0.62, 0.62, 1.0)
 IMPRATIO = 10.0
 
@@ -213,4 +212,5 @@ TASKS.add("piles", Task(
     trajectory_profile=PILE_TRAJECTORY_V1, features_schema=PILE_OBJECTS_V1, simulate_episode=simulate_pile_episode,
     extract_features=_no_features, final_scene=final_scene,
     doc="3 to 8 heavy boxes, beams, cylinders, pipes and crates dropped into a loose pile (SPEC B)",
+    kind="pile",
 ))

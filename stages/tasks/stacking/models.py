@@ -11,28 +11,18 @@ import functools
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
 from pipeline.errors import InputError
+from stages.tasks.base import GROUND_RGBA
 from stages.tasks.physics import PhysicsParams, free_joint_addresses, pose_at_rest, set_sleep
+from stages.tasks.stacking.params import CONTACT_SOLIMP, StackingParams
 from stages.tasks.ycb import YcbAsset, add_box_body, load_asset, resolve_assets_dir
-
-if TYPE_CHECKING:
-    from stages.tasks.stacking.scene import StackingParams
 
 STACK_RGBA = (0.6, 0.6, 0.6, 1.0)
 PLACED_RGBA = (0.25, 0.5, 0.85, 1.0)
-GROUND_RGBA = (0.55, 0.4, 0.25, 1.0)
-# MuJoCo's default contact impedance (0.9, 0.95) softens a contact the lighter its bodies
-# are against the load they carry (the regularisation grows with 1 / mass): a 28 g foam
-# brick under a 0.73 kg wood block sinks millimetres and tilts, and a tall stack creeps
-# over within a second or never comes to rest (2.3 % of 1000 sampled stacks collapsed
-# before the release). With impedance 0.99 at the 5 ms step it is 0.5 %, for about 5 %
-# more steps.
-CONTACT_SOLIMP = (0.99, 0.999, 0.001)
 
 
 # --- assets and compiled models -------------------------------------------------------------

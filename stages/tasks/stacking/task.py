@@ -47,15 +47,27 @@ import mujoco
 import numpy as np
 
 from schemas.stacking import (
-    STACK_CLUSTER_FEATURES, STACK_COLLAPSED, STACK_EPISODES_V1, STACK_FEATURE_WORDS,
-    STACK_FEATURES_V1, STACK_OBJECTS_V1, STACK_OVERLAP, STACK_TRAJECTORY_V1,
+    STACK_CLUSTER_FEATURES,
+    STACK_COLLAPSED,
+    STACK_EPISODES_V1,
+    STACK_FEATURE_WORDS,
+    STACK_FEATURES_V1,
+    STACK_OBJECTS_V1,
+    STACK_OVERLAP,
+    STACK_TRAJECTORY_V1,
 )
 from stages.tasks.base import TASKS, EpisodeResult, SceneBox, Task
 from stages.tasks.physics import PhysicsParams, body_contacts, rows_before_release, settle
 from stages.tasks.stacking.features import stacking_features
-from stages.tasks.stacking.geometry import body_pose, box_rotation, half_height, rot_z, quat_matrix
+from stages.tasks.stacking.geometry import body_pose, box_rotation, half_height, quat_matrix, rot_z
 from stages.tasks.stacking.models import (
-    PLACED_RGBA, STACK_RGBA, CompiledScene, asset_folder, compiled_scene, final_scene, stacking_assets,
+    PLACED_RGBA,
+    STACK_RGBA,
+    CompiledScene,
+    asset_folder,
+    compiled_scene,
+    final_scene,
+    stacking_assets,
 )
 from stages.tasks.stacking.scene import StackingParams, StackScene, nominal_stack, sample_scene
 

@@ -1,0 +1,89 @@
+"""``outcome run``: one stage outside DVC, with the checks ``dvc repro`` relies on."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+from pipeline.code_deps import PROJECT_PACKAGES
+from pipeline.errors import FactoryError
+from pipeline.paths import find_root
+from pipeline.runner import RunnerOptions
+from pipeline.stage import StageContext, StageSpec
+from stages.catalogue import STAGES, load_project_params, task_params, tasks_of_kind
+from stages.tasks import TASKS
+
+
+def runs_on(spec: StageSpec) -> list[str]:
+    """The tasks ``spec`` runs on, from its ``dvc.yaml`` stages (every task if it declares none)."""
+    if not spec.dvc:
+        return list(TASKS)
+    tasks: list[str] = []
+    for dvc in spec.dvc:
+        if dvc.task is not None:
+            tasks.append(dvc.task)
+        elif dvc.over is not None:
+            tasks += tasks_of_kind("placement")
+    return sorted(set(tasks))
+
+
+def check_task(spec: StageSpec, task: str | None) -> None:
+    """Fail before any work when ``spec`` needs a task it was not given, or does not run on it."""
+    if not spec.needs_task:
+        if task:
+            raise FactoryError(f"stage {spec.name!r} takes no --task")
+        return
+    if not task:
+        raise FactoryError(f"stage {spec.name!r} needs --task TASK (see 'outcome list')")
+    TASKS.get(task)  # an unknown task: the closest names
+    allowed = runs_on(spec)
+    if task not in allowed:
+        raise FactoryError(f"stage {spec.name!r} does not run on task {task!r} (a {TASKS.get(task).kind} task); "
+                           f"it runs on {', '.join(allowed)}")
+
+
+def run_stage(args: argparse.Namespace, console: Console) -> None:
+    spec = STAGES.get(args.stage)
+    root = (args.root or find_root()).resolve()
+    check_task(spec, args.task)
+    if args.variant and not spec.takes_variant:
+        raise FactoryError(f"stage {spec.name!r} takes no --variant (train, evaluate and ensemble do)")
+    params = load_project_params(args.params or root / "params.yaml", args.overrides)
+    if args.task:
+        task_params(params, args.task)
+    runner = RunnerOptions(workers=args.workers, scheduler=args.scheduler)
+    runner.resolved_workers()  # a bad --workers fails here, before any work
+    ctx = StageContext(spec.name, params, root, args.task, runner, console, args.variant)
+    loaded = set(sys.modules)
+    run = spec.load()
+    started = time.perf_counter()
+    summary = run(ctx)
+    log_imports(spec.name, args.task, args.variant, set(sys.modules) - loaded)
+    title = spec.name + (f" {args.task}" if args.task else "") + (f" (variant {args.variant})" if args.variant else "")
+    table = Table(title=title, show_header=False)
+    for key, value in summary.items():
+        table.add_row(str(key), str(value))
+    table.add_row("wall time", f"{time.perf_counter() - started:.1f} s")
+    console.print(table)
+
+
+IMPORTS_LOG_ENV = "OUTCOME_IMPORTS_LOG"
+
+
+def log_imports(stage: str, task: str | None, variant: str | None, modules: set[str]) -> None:
+    """With ``$OUTCOME_IMPORTS_LOG`` set, append one JSON line naming the project source files
+    the stage imported while it ran (the tests check each is among its ``dvc.yaml`` deps)."""
+    log = os.environ.get(IMPORTS_LOG_ENV)
+    if not log:
+        return
+    files = sorted(str(Path(sys.modules[m].__file__).resolve()) for m in modules
+                   if m.split(".")[0] in PROJECT_PACKAGES and getattr(sys.modules.get(m), "__file__", None))
+    with open(log, "a") as handle:
+        handle.write(json.dumps({"stage": stage, "task": task, "variant": variant, "files": files}) + "\n")

@@ -1,0 +1,35 @@
+"""Parameters of the mode stages: the ``modes`` and ``labels`` sections of ``params.yaml``."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import Field
+
+from pipeline.params import Section
+
+
+class ModesParams(Section):
+    """``modes``: the DBSCAN sweep, its score and the key rules."""
+
+    min_samples: list[int] = Field([20, 40, 80], min_length=1, description="DBSCAN min_samples candidates")
+    eps_quantiles: list[float] = Field([0.85, 0.9, 0.95], min_length=1, description="quantiles of the k-distance curve")
+    max_noise_share: float = Field(0.10, gt=0.0, le=1.0, description="clusterings with more noise are rejected")
+    noise_penalty: float = Field(1.0, ge=0.0, le=100.0, description="score = silhouette - penalty * noise share")
+    silhouette_sample: int = Field(4000, ge=100, le=1_000_000, description="points sampled for the silhouette")
+    seed: int = Field(0, ge=0, description="seed of the silhouette sample")
+    exemplars: int = Field(12, ge=1, le=1000, description="placements nearest each centroid kept as exemplars")
+    key_min_difference: float = Field(0.5, gt=0.0, le=10.0, description="sd a feature must differ to name a mode")
+    match_max_distance: float = Field(1.5, gt=0.0, le=100.0, description="sd within which a mode keeps an old key")
+
+    def model_post_init(self, _context: Any) -> None:
+        if any(k < 2 for k in self.min_samples):
+            raise ValueError(f"modes.min_samples = {self.min_samples}: every value must be >= 2")
+        if any(not 0.0 < q <= 1.0 for q in self.eps_quantiles):
+            raise ValueError(f"modes.eps_quantiles = {self.eps_quantiles}: every value must lie in (0, 1]")
+
+
+class LabelsParams(Section):
+    """``labels``: what to do with a label whose mode no longer exists."""
+
+    orphans: Literal["fail", "warn"] = Field("fail", description="fail the pipeline or warn on orphaned labels")
