@@ -11,47 +11,14 @@ stages:
       cmd: outcome run simulate --task ${item}
       deps:
         - assets/ycb
-        - pipeline/__init__.py
-        - pipeline/artefacts.py
-        - pipeline/atomic.py
-        - pipeline/errors.py
-        - pipeline/mcap_io.py
-        - pipeline/params.py
-        - pipeline/paths.py
-        - pipeline/provenance.py
-        - pipeline/registry.py
-        - pipeline/runner.py
-        - pipeline/stage.py
-        - schemas/__init__.py
-        - schemas/clutter.py
-        - schemas/depth.py
-        - schemas/features.py
-        - schemas/piles.py
-        - schemas/placement.py
-        - schemas/stacking.py
-        - schemas/table.py
+        - pipeline
+        - schemas
         - stages/__init__.py
         - stages/placement/__init__.py
         - stages/placement/params.py
         - stages/placement/simulate.py
         - stages/placement/trajectory_mcap.py
-        - stages/stiction/__init__.py
-        - stages/stiction/graph.py
-        - stages/stiction/lp.py
-        - stages/stiction/manifold.py
-        - stages/tasks/__init__.py
-        - stages/tasks/base.py
-        - stages/tasks/clutter
-        - stages/tasks/container.py
-        - stages/tasks/cuboid
-        - stages/tasks/physics.py
-        - stages/tasks/piles/__init__.py
-        - stages/tasks/piles/contacts.py
-        - stages/tasks/piles/shapes.py
-        - stages/tasks/piles/task.py
-        - stages/tasks/placement_features.py
-        - stages/tasks/stacking
-        - stages/tasks/ycb.py
+        - stages/tasks
       params:
         - simulate
         - tasks.${item}
@@ -61,47 +28,14 @@ stages:
   simulate_piles:
     cmd: outcome run simulate --task piles
     deps:
-      - pipeline/__init__.py
-      - pipeline/artefacts.py
-      - pipeline/atomic.py
-      - pipeline/errors.py
-      - pipeline/mcap_io.py
-      - pipeline/params.py
-      - pipeline/paths.py
-      - pipeline/provenance.py
-      - pipeline/registry.py
-      - pipeline/runner.py
-      - pipeline/stage.py
-      - schemas/__init__.py
-      - schemas/clutter.py
-      - schemas/depth.py
-      - schemas/features.py
-      - schemas/piles.py
-      - schemas/placement.py
-      - schemas/stacking.py
-      - schemas/table.py
+      - pipeline
+      - schemas
       - stages/__init__.py
       - stages/placement/__init__.py
       - stages/placement/params.py
       - stages/placement/simulate.py
       - stages/placement/trajectory_mcap.py
-      - stages/stiction/__init__.py
-      - stages/stiction/graph.py
-      - stages/stiction/lp.py
-      - stages/stiction/manifold.py
-      - stages/tasks/__init__.py
-      - stages/tasks/base.py
-      - stages/tasks/clutter
-      - stages/tasks/container.py
-      - stages/tasks/cuboid
-      - stages/tasks/physics.py
-      - stages/tasks/piles/__init__.py
-      - stages/tasks/piles/contacts.py
-      - stages/tasks/piles/shapes.py
-      - stages/tasks/piles/task.py
-      - stages/tasks/placement_features.py
-      - stages/tasks/stacking
-      - stages/tasks/ycb.py
+      - stages/tasks
     params:
       - simulate
       - tasks.piles
@@ -113,46 +47,13 @@ stages:
       cmd: outcome run features --task ${item}
       deps:
         - datasets/${item}/episodes
-        - pipeline/__init__.py
-        - pipeline/artefacts.py
-        - pipeline/atomic.py
-        - pipeline/errors.py
-        - pipeline/mcap_io.py
-        - pipeline/params.py
-        - pipeline/paths.py
-        - pipeline/provenance.py
-        - pipeline/registry.py
-        - pipeline/runner.py
-        - pipeline/stage.py
-        - schemas/__init__.py
-        - schemas/clutter.py
-        - schemas/depth.py
-        - schemas/features.py
-        - schemas/piles.py
-        - schemas/placement.py
-        - schemas/stacking.py
-        - schemas/table.py
+        - pipeline
+        - schemas
         - stages/__init__.py
         - stages/placement/__init__.py
         - stages/placement/features.py
         - stages/placement/params.py
-        - stages/stiction/__init__.py
-        - stages/stiction/graph.py
-        - stages/stiction/lp.py
-        - stages/stiction/manifold.py
-        - stages/tasks/__init__.py
-        - stages/tasks/base.py
-        - stages/tasks/clutter
-        - stages/tasks/container.py
-        - stages/tasks/cuboid
-        - stages/tasks/physics.py
-        - stages/tasks/piles/__init__.py
-        - stages/tasks/piles/contacts.py
-        - stages/tasks/piles/shapes.py
-        - stages/tasks/piles/task.py
-        - stages/tasks/placement_features.py
-        - stages/tasks/stacking
-        - stages/tasks/ycb.py
+        - stages/tasks
       params:
         - features
       outs:
@@ -163,26 +64,8 @@ stages:
       cmd: outcome run modes --task ${item}
       deps:
         - datasets/${item}/features.parquet
-        - pipeline/__init__.py
-        - pipeline/artefacts.py
-        - pipeline/atomic.py
-        - pipeline/errors.py
-        - pipeline/mcap_io.py
-        - pipeline/params.py
-        - pipeline/paths.py
-        - pipeline/provenance.py
-        - pipeline/registry.py
-        - pipeline/runner.py
-        - pipeline/stage.py
-        - schemas/__init__.py
-        - schemas/clutter.py
-        - schemas/depth.py
-        - schemas/features.py
-        - schemas/modes.py
-        - schemas/piles.py
-        - schemas/placement.py
-        - schemas/stacking.py
-        - schemas/table.py
+        - pipeline
+        - schemas
         - stages/__init__.py
         - stages/modes/__init__.py
         - stages/modes/catalogue.py
@@ -190,23 +73,7 @@ stages:
         - stages/modes/discovery.py
         - stages/modes/keys.py
         - stages/modes/params.py
-        - stages/stiction/__init__.py
-        - stages/stiction/graph.py
-        - stages/stiction/lp.py
-        - stages/stiction/manifold.py
-        - stages/tasks/__init__.py
-        - stages/tasks/base.py
-        - stages/tasks/clutter
-        - stages/tasks/container.py
-        - stages/tasks/cuboid
-        - stages/tasks/physics.py
-        - stages/tasks/piles/__init__.py
-        - stages/tasks/piles/contacts.py
-        - stages/tasks/piles/shapes.py
-        - stages/tasks/piles/task.py
-        - stages/tasks/placement_features.py
-        - stages/tasks/stacking
-        - stages/tasks/ycb.py
+        - stages/tasks
       params:
         - modes
       outs:
@@ -231,18 +98,8 @@ stages:
       deps:
         - datasets/${item}/modes/modes.json
         - labels/${item}.yaml
-        - pipeline/__init__.py
-        - pipeline/atomic.py
-        - pipeline/errors.py
-        - pipeline/params.py
-        - pipeline/paths.py
-        - pipeline/provenance.py
-        - pipeline/registry.py
-        - pipeline/runner.py
-        - pipeline/stage.py
-        - schemas/__init__.py
-        - schemas/modes.py
-        - schemas/table.py
+        - pipeline
+        - schemas
         - stages/__init__.py
         - stages/modes/__init__.py
         - stages/modes/catalogue.py
@@ -259,25 +116,8 @@ stages:
       deps:
         - datasets/${item}/episodes
         - assets/ycb
-        - pipeline/__init__.py
-        - pipeline/artefacts.py
-        - pipeline/atomic.py
-        - pipeline/errors.py
-        - pipeline/mcap_io.py
-        - pipeline/params.py
-        - pipeline/paths.py
-        - pipeline/provenance.py
-        - pipeline/registry.py
-        - pipeline/runner.py
-        - pipeline/stage.py
-        - schemas/__init__.py
-        - schemas/clutter.py
-        - schemas/depth.py
-        - schemas/features.py
-        - schemas/piles.py
-        - schemas/placement.py
-        - schemas/stacking.py
-        - schemas/table.py
+        - pipeline
+        - schemas
         - stages/__init__.py
         - stages/depth/__init__.py
         - stages/depth/bitmap.py
@@ -294,26 +134,12 @@ stages:
         - stages/imaging/depth_mcap.py
         - stages/imaging/params.py
         - stages/imaging/render.py
-        - stages/stiction/__init__.py
-        - stages/stiction/graph.py
-        - stages/stiction/lp.py
-        - stages/stiction/manifold.py
-        - stages/tasks/__init__.py
-        - stages/tasks/base.py
-        - stages/tasks/clutter
-        - stages/tasks/container.py
-        - stages/tasks/cuboid
-        - stages/tasks/physics.py
-        - stages/tasks/piles/__init__.py
-        - stages/tasks/piles/contacts.py
-        - stages/tasks/piles/shapes.py
-        - stages/tasks/piles/task.py
-        - stages/tasks/placement_features.py
-        - stages/tasks/stacking
-        - stages/tasks/ycb.py
+        - stages/tasks
       params:
         - render
         - simulate.seed
+        - simulate.physics
+        - tasks.${item}.render
       outs:
         - datasets/${item}/depth
   preprocess:
@@ -325,27 +151,8 @@ stages:
         - datasets/${item}/episodes
         - datasets/${item}/features.parquet
         - datasets/${item}/modes/modes.parquet
-        - pipeline/__init__.py
-        - pipeline/arrays.py
-        - pipeline/artefacts.py
-        - pipeline/atomic.py
-        - pipeline/errors.py
-        - pipeline/mcap_io.py
-        - pipeline/params.py
-        - pipeline/paths.py
-        - pipeline/provenance.py
-        - pipeline/registry.py
-        - pipeline/runner.py
-        - pipeline/stage.py
-        - schemas/__init__.py
-        - schemas/clutter.py
-        - schemas/depth.py
-        - schemas/features.py
-        - schemas/modes.py
-        - schemas/piles.py
-        - schemas/placement.py
-        - schemas/stacking.py
-        - schemas/table.py
+        - pipeline
+        - schemas
         - stages/__init__.py
         - stages/depth/__init__.py
         - stages/depth/bitmap.py
@@ -359,25 +166,10 @@ stages:
         - stages/imaging/depth_mcap.py
         - stages/imaging/params.py
         - stages/imaging/preprocess.py
-        - stages/stiction/__init__.py
-        - stages/stiction/graph.py
-        - stages/stiction/lp.py
-        - stages/stiction/manifold.py
-        - stages/tasks/__init__.py
-        - stages/tasks/base.py
-        - stages/tasks/clutter
-        - stages/tasks/container.py
-        - stages/tasks/cuboid
-        - stages/tasks/physics.py
-        - stages/tasks/piles/__init__.py
-        - stages/tasks/piles/contacts.py
-        - stages/tasks/piles/shapes.py
-        - stages/tasks/piles/task.py
-        - stages/tasks/placement_features.py
-        - stages/tasks/stacking
-        - stages/tasks/ycb.py
+        - stages/tasks
       params:
         - preprocess
+        - tasks.${item}.preprocess
       outs:
         - datasets/${item}/preprocessed
   # The second synthetic test set: the validation episodes from other views, other noise.
@@ -388,27 +180,8 @@ stages:
       deps:
         - datasets/${item}/episodes
         - assets/ycb
-        - pipeline/__init__.py
-        - pipeline/arrays.py
-        - pipeline/artefacts.py
-        - pipeline/atomic.py
-        - pipeline/errors.py
-        - pipeline/mcap_io.py
-        - pipeline/params.py
-        - pipeline/paths.py
-        - pipeline/provenance.py
-        - pipeline/registry.py
-        - pipeline/runner.py
-        - pipeline/stage.py
-        - schemas/__init__.py
-        - schemas/clutter.py
-        - schemas/depth.py
-        - schemas/features.py
-        - schemas/modes.py
-        - schemas/piles.py
-        - schemas/placement.py
-        - schemas/stacking.py
-        - schemas/table.py
+        - pipeline
+        - schemas
         - stages/__init__.py
         - stages/depth/__init__.py
         - stages/depth/bitmap.py
@@ -425,26 +198,12 @@ stages:
         - stages/imaging
         - stages/models/__init__.py
         - stages/models/split.py
-        - stages/stiction/__init__.py
-        - stages/stiction/graph.py
-        - stages/stiction/lp.py
-        - stages/stiction/manifold.py
-        - stages/tasks/__init__.py
-        - stages/tasks/base.py
-        - stages/tasks/clutter
-        - stages/tasks/container.py
-        - stages/tasks/cuboid
-        - stages/tasks/physics.py
-        - stages/tasks/piles/__init__.py
-        - stages/tasks/piles/contacts.py
-        - stages/tasks/piles/shapes.py
-        - stages/tasks/piles/task.py
-        - stages/tasks/placement_features.py
-        - stages/tasks/stacking
-        - stages/tasks/ycb.py
+        - stages/tasks
       params:
         - render
         - simulate.seed
+        - simulate.physics
+        - tasks.${item}.render
         - evaluate.robust_seed
         - train.validation_share
         - train.split_seed
@@ -459,27 +218,8 @@ stages:
         - datasets/${item}/episodes
         - datasets/${item}/features.parquet
         - datasets/${item}/modes/modes.parquet
-        - pipeline/__init__.py
-        - pipeline/arrays.py
-        - pipeline/artefacts.py
-        - pipeline/atomic.py
-        - pipeline/errors.py
-        - pipeline/mcap_io.py
-        - pipeline/params.py
-        - pipeline/paths.py
-        - pipeline/provenance.py
-        - pipeline/registry.py
-        - pipeline/runner.py
-        - pipeline/stage.py
-        - schemas/__init__.py
-        - schemas/clutter.py
-        - schemas/depth.py
-        - schemas/features.py
-        - schemas/modes.py
-        - schemas/piles.py
-        - schemas/placement.py
-        - schemas/stacking.py
-        - schemas/table.py
+        - pipeline
+        - schemas
         - stages/__init__.py
         - stages/depth/__init__.py
         - stages/depth/bitmap.py
@@ -496,25 +236,10 @@ stages:
         - stages/imaging
         - stages/models/__init__.py
         - stages/models/split.py
-        - stages/stiction/__init__.py
-        - stages/stiction/graph.py
-        - stages/stiction/lp.py
-        - stages/stiction/manifold.py
-        - stages/tasks/__init__.py
-        - stages/tasks/base.py
-        - stages/tasks/clutter
-        - stages/tasks/container.py
-        - stages/tasks/cuboid
-        - stages/tasks/physics.py
-        - stages/tasks/piles/__init__.py
-        - stages/tasks/piles/contacts.py
-        - stages/tasks/piles/shapes.py
-        - stages/tasks/piles/task.py
-        - stages/tasks/placement_features.py
-        - stages/tasks/stacking
-        - stages/tasks/ycb.py
+        - stages/tasks
       params:
         - preprocess
+        - tasks.${item}.preprocess
       outs:
         - datasets/${item}/preprocessed_robust
   train:
@@ -524,27 +249,8 @@ stages:
       deps:
         - datasets/${item}/preprocessed
         - datasets/${item}/features.parquet
-        - pipeline/__init__.py
-        - pipeline/arrays.py
-        - pipeline/artefacts.py
-        - pipeline/atomic.py
-        - pipeline/errors.py
-        - pipeline/mcap_io.py
-        - pipeline/params.py
-        - pipeline/paths.py
-        - pipeline/provenance.py
-        - pipeline/registry.py
-        - pipeline/runner.py
-        - pipeline/stage.py
-        - schemas/__init__.py
-        - schemas/clutter.py
-        - schemas/depth.py
-        - schemas/features.py
-        - schemas/modes.py
-        - schemas/piles.py
-        - schemas/placement.py
-        - schemas/stacking.py
-        - schemas/table.py
+        - pipeline
+        - schemas
         - stages/__init__.py
         - stages/depth/__init__.py
         - stages/depth/sobel.py
@@ -563,30 +269,10 @@ stages:
         - stages/models/split.py
         - stages/models/trainer.py
         - stages/models/zoo.py
-        - stages/stiction/__init__.py
-        - stages/stiction/graph.py
-        - stages/stiction/lp.py
-        - stages/stiction/manifold.py
-        - stages/tasks/__init__.py
-        - stages/tasks/base.py
-        - stages/tasks/clutter
-        - stages/tasks/container.py
-        - stages/tasks/cuboid
-        - stages/tasks/physics.py
-        - stages/tasks/piles/__init__.py
-        - stages/tasks/piles/contacts.py
-        - stages/tasks/piles/shapes.py
-        - stages/tasks/piles/task.py
-        - stages/tasks/placement_features.py
-        - stages/tasks/stacking
-        - stages/tasks/ycb.py
+        - stages/tasks
       params:
-        - train.models
-        - train.model_kwargs
         - train.channels
-        - train.task_channels
         - train.epochs
-        - train.task_epochs
         - train.batch_size
         - train.learning_rate
         - train.weight_decay
@@ -602,11 +288,13 @@ stages:
         - train.compile
         - train.bn_recalibration_images
         - train.channels_last
-        - train.aux_features
         - train.aux_weight
         - preprocess
         - render.plane_removal
         - render.intrinsics
+        - tasks.${item}.train
+        - tasks.${item}.preprocess
+        - tasks.${item}.render
       outs:
         - models/${item}/model.pt
       plots:
@@ -621,27 +309,8 @@ stages:
       deps:
         - datasets/${item.task}/preprocessed
         - datasets/${item.task}/features.parquet
-        - pipeline/__init__.py
-        - pipeline/arrays.py
-        - pipeline/artefacts.py
-        - pipeline/atomic.py
-        - pipeline/errors.py
-        - pipeline/mcap_io.py
-        - pipeline/params.py
-        - pipeline/paths.py
-        - pipeline/provenance.py
-        - pipeline/registry.py
-        - pipeline/runner.py
-        - pipeline/stage.py
-        - schemas/__init__.py
-        - schemas/clutter.py
-        - schemas/depth.py
-        - schemas/features.py
-        - schemas/modes.py
-        - schemas/piles.py
-        - schemas/placement.py
-        - schemas/stacking.py
-        - schemas/table.py
+        - pipeline
+        - schemas
         - stages/__init__.py
         - stages/depth/__init__.py
         - stages/depth/sobel.py
@@ -660,27 +329,10 @@ stages:
         - stages/models/split.py
         - stages/models/trainer.py
         - stages/models/zoo.py
-        - stages/stiction/__init__.py
-        - stages/stiction/graph.py
-        - stages/stiction/lp.py
-        - stages/stiction/manifold.py
-        - stages/tasks/__init__.py
-        - stages/tasks/base.py
-        - stages/tasks/clutter
-        - stages/tasks/container.py
-        - stages/tasks/cuboid
-        - stages/tasks/physics.py
-        - stages/tasks/piles/__init__.py
-        - stages/tasks/piles/contacts.py
-        - stages/tasks/piles/shapes.py
-        - stages/tasks/piles/task.py
-        - stages/tasks/placement_features.py
-        - stages/tasks/stacking
-        - stages/tasks/ycb.py
+        - stages/tasks
       params:
         - train.variants.${key}
         - train.epochs
-        - train.task_epochs
         - train.batch_size
         - train.learning_rate
         - train.weight_decay
@@ -696,11 +348,13 @@ stages:
         - train.compile
         - train.bn_recalibration_images
         - train.channels_last
-        - train.aux_features
         - train.aux_weight
         - preprocess
         - render.plane_removal
         - render.intrinsics
+        - tasks.${item.task}.train
+        - tasks.${item.task}.preprocess
+        - tasks.${item.task}.render
       outs:
         - models/${item.task}/variants/${key}/model.pt
       plots:
@@ -715,27 +369,8 @@ stages:
         - models/${item}/model.pt
         - datasets/${item}/preprocessed
         - datasets/${item}/preprocessed_robust
-        - pipeline/__init__.py
-        - pipeline/arrays.py
-        - pipeline/artefacts.py
-        - pipeline/atomic.py
-        - pipeline/errors.py
-        - pipeline/mcap_io.py
-        - pipeline/params.py
-        - pipeline/paths.py
-        - pipeline/provenance.py
-        - pipeline/registry.py
-        - pipeline/runner.py
-        - pipeline/stage.py
-        - schemas/__init__.py
-        - schemas/clutter.py
-        - schemas/depth.py
-        - schemas/features.py
-        - schemas/modes.py
-        - schemas/piles.py
-        - schemas/placement.py
-        - schemas/stacking.py
-        - schemas/table.py
+        - pipeline
+        - schemas
         - stages/__init__.py
         - stages/depth/__init__.py
         - stages/depth/sobel.py
@@ -744,23 +379,7 @@ stages:
         - stages/learning/params.py
         - stages/learning/train.py
         - stages/models
-        - stages/stiction/__init__.py
-        - stages/stiction/graph.py
-        - stages/stiction/lp.py
-        - stages/stiction/manifold.py
-        - stages/tasks/__init__.py
-        - stages/tasks/base.py
-        - stages/tasks/clutter
-        - stages/tasks/container.py
-        - stages/tasks/cuboid
-        - stages/tasks/physics.py
-        - stages/tasks/piles/__init__.py
-        - stages/tasks/piles/contacts.py
-        - stages/tasks/piles/shapes.py
-        - stages/tasks/piles/task.py
-        - stages/tasks/placement_features.py
-        - stages/tasks/stacking
-        - stages/tasks/ycb.py
+        - stages/tasks
       params:
         - evaluate.presence_min_pixels
         - evaluate.timing_runs
@@ -784,27 +403,8 @@ stages:
         - models/${item.task}/variants/${key}/model.pt
         - datasets/${item.task}/preprocessed
         - datasets/${item.task}/preprocessed_robust
-        - pipeline/__init__.py
-        - pipeline/arrays.py
-        - pipeline/artefacts.py
-        - pipeline/atomic.py
-        - pipeline/errors.py
-        - pipeline/mcap_io.py
-        - pipeline/params.py
-        - pipeline/paths.py
-        - pipeline/provenance.py
-        - pipeline/registry.py
-        - pipeline/runner.py
-        - pipeline/stage.py
-        - schemas/__init__.py
-        - schemas/clutter.py
-        - schemas/depth.py
-        - schemas/features.py
-        - schemas/modes.py
-        - schemas/piles.py
-        - schemas/placement.py
-        - schemas/stacking.py
-        - schemas/table.py
+        - pipeline
+        - schemas
         - stages/__init__.py
         - stages/depth/__init__.py
         - stages/depth/sobel.py
@@ -813,23 +413,7 @@ stages:
         - stages/learning/params.py
         - stages/learning/train.py
         - stages/models
-        - stages/stiction/__init__.py
-        - stages/stiction/graph.py
-        - stages/stiction/lp.py
-        - stages/stiction/manifold.py
-        - stages/tasks/__init__.py
-        - stages/tasks/base.py
-        - stages/tasks/clutter
-        - stages/tasks/container.py
-        - stages/tasks/cuboid
-        - stages/tasks/physics.py
-        - stages/tasks/piles/__init__.py
-        - stages/tasks/piles/contacts.py
-        - stages/tasks/piles/shapes.py
-        - stages/tasks/piles/task.py
-        - stages/tasks/placement_features.py
-        - stages/tasks/stacking
-        - stages/tasks/ycb.py
+        - stages/tasks
       params:
         - evaluate.presence_min_pixels
         - evaluate.timing_runs
@@ -853,27 +437,8 @@ stages:
         - models/${item.task}/ensembles/${key}/model.pt
         - datasets/${item.task}/preprocessed
         - datasets/${item.task}/preprocessed_robust
-        - pipeline/__init__.py
-        - pipeline/arrays.py
-        - pipeline/artefacts.py
-        - pipeline/atomic.py
-        - pipeline/errors.py
-        - pipeline/mcap_io.py
-        - pipeline/params.py
-        - pipeline/paths.py
-        - pipeline/provenance.py
-        - pipeline/registry.py
-        - pipeline/runner.py
-        - pipeline/stage.py
-        - schemas/__init__.py
-        - schemas/clutter.py
-        - schemas/depth.py
-        - schemas/features.py
-        - schemas/modes.py
-        - schemas/piles.py
-        - schemas/placement.py
-        - schemas/stacking.py
-        - schemas/table.py
+        - pipeline
+        - schemas
         - stages/__init__.py
         - stages/depth/__init__.py
         - stages/depth/sobel.py
@@ -882,23 +447,7 @@ stages:
         - stages/learning/params.py
         - stages/learning/train.py
         - stages/models
-        - stages/stiction/__init__.py
-        - stages/stiction/graph.py
-        - stages/stiction/lp.py
-        - stages/stiction/manifold.py
-        - stages/tasks/__init__.py
-        - stages/tasks/base.py
-        - stages/tasks/clutter
-        - stages/tasks/container.py
-        - stages/tasks/cuboid
-        - stages/tasks/physics.py
-        - stages/tasks/piles/__init__.py
-        - stages/tasks/piles/contacts.py
-        - stages/tasks/piles/shapes.py
-        - stages/tasks/piles/task.py
-        - stages/tasks/placement_features.py
-        - stages/tasks/stacking
-        - stages/tasks/ycb.py
+        - stages/tasks
       params:
         - evaluate.presence_min_pixels
         - evaluate.timing_runs
@@ -923,18 +472,8 @@ stages:
       deps:
         - models/${item.task}/model.pt
         - models/${item.task}/variants
-        - pipeline/__init__.py
-        - pipeline/atomic.py
-        - pipeline/errors.py
-        - pipeline/params.py
-        - pipeline/paths.py
-        - pipeline/provenance.py
-        - pipeline/registry.py
-        - pipeline/runner.py
-        - pipeline/stage.py
-        - schemas/__init__.py
-        - schemas/depth.py
-        - schemas/table.py
+        - pipeline
+        - schemas
         - stages/__init__.py
         - stages/depth/__init__.py
         - stages/depth/sobel.py
@@ -957,26 +496,8 @@ stages:
     cmd: outcome run stiction --task piles
     deps:
       - datasets/piles/episodes
-      - pipeline/__init__.py
-      - pipeline/artefacts.py
-      - pipeline/atomic.py
-      - pipeline/errors.py
-      - pipeline/mcap_io.py
-      - pipeline/params.py
-      - pipeline/paths.py
-      - pipeline/provenance.py
-      - pipeline/registry.py
-      - pipeline/runner.py
-      - pipeline/stage.py
-      - schemas/__init__.py
-      - schemas/clutter.py
-      - schemas/depth.py
-      - schemas/features.py
-      - schemas/piles.py
-      - schemas/placement.py
-      - schemas/stacking.py
-      - schemas/stiction.py
-      - schemas/table.py
+      - pipeline
+      - schemas
       - stages/__init__.py
       - stages/piles/__init__.py
       - stages/piles/object_labels.py
@@ -1001,26 +522,8 @@ stages:
     deps:
       - datasets/piles/episodes
       - datasets/piles/stiction.parquet
-      - pipeline/__init__.py
-      - pipeline/artefacts.py
-      - pipeline/atomic.py
-      - pipeline/errors.py
-      - pipeline/mcap_io.py
-      - pipeline/params.py
-      - pipeline/paths.py
-      - pipeline/provenance.py
-      - pipeline/registry.py
-      - pipeline/runner.py
-      - pipeline/stage.py
-      - schemas/__init__.py
-      - schemas/clutter.py
-      - schemas/depth.py
-      - schemas/features.py
-      - schemas/piles.py
-      - schemas/placement.py
-      - schemas/stacking.py
-      - schemas/stiction.py
-      - schemas/table.py
+      - pipeline
+      - schemas
       - stages/__init__.py
       - stages/depth/__init__.py
       - stages/depth/camera.py
@@ -1057,26 +560,8 @@ stages:
     deps:
       - datasets/piles/episodes
       - datasets/piles/stiction.parquet
-      - pipeline/__init__.py
-      - pipeline/artefacts.py
-      - pipeline/atomic.py
-      - pipeline/errors.py
-      - pipeline/mcap_io.py
-      - pipeline/params.py
-      - pipeline/paths.py
-      - pipeline/provenance.py
-      - pipeline/registry.py
-      - pipeline/runner.py
-      - pipeline/stage.py
-      - schemas/__init__.py
-      - schemas/clutter.py
-      - schemas/depth.py
-      - schemas/features.py
-      - schemas/piles.py
-      - schemas/placement.py
-      - schemas/stacking.py
-      - schemas/stiction.py
-      - schemas/table.py
+      - pipeline
+      - schemas
       - stages/__init__.py
       - stages/piles/__init__.py
       - stages/piles/object_labels.py
@@ -1110,20 +595,8 @@ stages:
   bandit:
     cmd: outcome run bandit
     deps:
-      - pipeline/__init__.py
-      - pipeline/artefacts.py
-      - pipeline/atomic.py
-      - pipeline/errors.py
-      - pipeline/mcap_io.py
-      - pipeline/params.py
-      - pipeline/paths.py
-      - pipeline/provenance.py
-      - pipeline/registry.py
-      - pipeline/runner.py
-      - pipeline/stage.py
-      - schemas/__init__.py
-      - schemas/bandit.py
-      - schemas/table.py
+      - pipeline
+      - schemas
       - stages/__init__.py
       - stages/bandit
     params:

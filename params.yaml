@@ -52,9 +52,29 @@ tasks:
     drop_offset_widths: 2.0          # offset ~ U([-2W, 2W]^2) from the container centre
     orientation_rad: [0.0, 3.141592653589793]   # roll, pitch, yaw ~ U([0, pi]^3)
     release_clearance_m: 0.05
+    render:                  # what render does for this task, beside the render section
+      viewpoint: {}          # render.viewpoint keys that differ for it
+      plane_removal: true    # its frames lose the RANSAC ground plane (SPEC A5)
+    preprocess:              # and preprocess
+      channels: null         # input channels written; null: preprocess.channels
+      bitmap: {}             # preprocess.bitmap keys that differ for it
+    train:                   # its own model, models/<task>/
+      model: unet_small      # registered model (outcome list): pixel-wise modes, container and background
+      model_kwargs: {}       # keyword arguments of the model's builder
+      channels: null         # input channels it reads; null: train.channels
+      epochs: 6              # null: train.epochs
+      aux_features: []       # outcome features its classifiers also regress while training
   cuboid_placement_single:   # one cuboid per episode (a classifier's task); the rest as cuboid_placement's defaults
     episodes: 5000
     n_objects: [1, 1]
+    render: {viewpoint: {}, plane_removal: true}
+    preprocess: {channels: null, bitmap: {}}
+    train:
+      model: cnn_small       # one judged cuboid per image: a classifier
+      model_kwargs: {}
+      channels: null
+      epochs: 6
+      aux_features: []
   clutter_placement:         # SPEC A2 / thesis sec. 4.5: the mustard bottle released into a cluttered YCB bin
     episodes: 5000
     assets_dir: assets/ycb   # YCB object folders (assets/ycb/SOURCES.md); relative: to the project root
@@ -76,8 +96,21 @@ tasks:
     orientation_rad: [0.0, 3.141592653589793]   # roll, pitch, yaw ~ U([0, pi]^3)
     release_clearance_m: 0.02        # bottle's bounding sphere above the rim and the clutter
     box_primitives: true             # box-shaped clutter collides as its oriented bounding box
-    sleep_tolerance_m_s: 0.01        # MuJoCo island sleeping: settled clutter frozen while the bottle falls, 1.3x the
-                                     # episodes/s (README, Simulation speed); 0 = off, the dataset of earlier runs
+    sleep_tolerance_m_s: 0.01        # MuJoCo island sleeping (m/s): settled clutter frozen while the bottle falls; 0 = off
+    render:
+      viewpoint: {distance_m: [0.7, 1.0], elevation_deg: [60.0, 88.0]}   # the smaller bin, seen closer and from
+                                     # above, into it past the clutter (keys of render.viewpoint)
+      plane_removal: false
+    preprocess:
+      channels: [gx, gy, magnitude, change, container_distance]   # change: the height change since the frame
+                                     # before the release; container_distance: to the bin's inner box
+      bitmap: {}
+    train:
+      model: cnn_small               # one judged object (the bottle) per image
+      model_kwargs: {}
+      channels: [gx, gy, magnitude, change, container_distance]
+      epochs: 30
+      aux_features: []
   stacking:                  # SPEC A3 / thesis sec. 4.6: one more YCB box released onto a settled stack
     episodes: 5000
     assets_dir: assets/ycb   # relative: to the project root
@@ -99,7 +132,17 @@ tasks:
     stack_collapse_m: 0.01
     workspace_m: 0.6                 # the virtual container_* box the camera and crop aim at
     contact_solimp: [0.99, 0.999, 0.001]
-    sleep_tolerance_m_s: 0.0         # MuJoCo island sleeping (README): 5 % more episodes/s here
+    sleep_tolerance_m_s: 0.0         # MuJoCo island sleeping (m/s); 0 = off
+    render: {viewpoint: {}, plane_removal: false}
+    preprocess:
+      channels: [gx, gy, magnitude, depth, change]   # depth: the raw bitmap (SPEC A6's stacking variant)
+      bitmap: {}
+    train:
+      model: cnn_small               # one judged object (the placed box) per image
+      model_kwargs: {}
+      channels: [gx, gy, magnitude, change]
+      epochs: 20
+      aux_features: []
   piles:                     # SPEC B / thesis ch. 5: heavy objects dropped one by one into a loose pile
     episodes: 200            # piles (stiction benchmark: all labelled, pull tests included, in < 5 min on 2 cores)
     n_objects: [3, 8]        # n ~ U{3..8}
@@ -182,9 +225,6 @@ render:                      # synthetic Kinect v1 depth of every 'ok' episode's
     elevation_deg: [45.0, 75.0]    # above the horizontal (90 = straight down)
     azimuth_deg: [-180.0, 180.0]   # about world z, from the container's x axis
     target_jitter_m: 0.05    # look-at point + U([-j, j]^3)
-  task_viewpoint:            # task -> the viewpoint keys that differ for it
-    clutter_placement: {distance_m: [0.7, 1.0], elevation_deg: [60.0, 88.0]}   # the smaller bin, seen closer and
-                             # from above, into it past the clutter: cnn_small 97.7 % (seed 1: 98.5 %) against 95.4 %
   kinect:                    # sensor model (stages/depth/kinect.py): every effect switchable
     projector_shadow: true
     disparity_noise: true
@@ -214,7 +254,7 @@ render:                      # synthetic Kinect v1 depth of every 'ok' episode's
     min_range_m: 0.5
     max_range_m: 6.0
     max_incidence_deg: 75.0
-  plane_removal:             # RANSAC ground plane (SPEC A5); applied to the tasks below only
+  plane_removal:             # RANSAC ground plane (SPEC A5), for the tasks whose tasks.<task>.render.plane_removal is on
     enabled: true
     distance_threshold_m: 0.012  # below the container's 2 cm floor, above the noise near it
     ransac_n: 3
@@ -222,7 +262,6 @@ render:                      # synthetic Kinect v1 depth of every 'ok' episode's
     seed: 0
     max_fit_points: 3000
     refine_iterations: 3
-  plane_removal_tasks: [cuboid_placement, cuboid_placement_single]   # the A1 scenes
   raycast_step_px: 3         # coarse rays every 3 px, exact rays at edges (stages/depth/raycast.py)
   raycaster: embree          # boxes and meshes as triangles through Open3D's Embree (MuJoCo's hits, faster);
                              # mujoco: mj_multiRay. Scenes with curved primitives always use mujoco
@@ -236,58 +275,34 @@ preprocess:                  # network inputs and targets (SPEC A5, A6)
     z_range_m: [0.0, 0.6]    # tabletop-frame height mapped to 0 .. 2^B - 1 (clipped)
     crop_margin: 0.15        # crop = container box + 15 % of its size on each side
     output_px: [128, 128]    # network input (height, width)
-  channels: [gx, gy, magnitude]   # input channels written for every task (stages/depth/sobel.py) ...
-  task_channels:             # ... or these. change: the height change since the frame before the release;
-    clutter_placement: [gx, gy, magnitude, change, container_distance]   # depth: the raw bitmap (SPEC A6's stacking
-    stacking: [gx, gy, magnitude, depth, change]            # variant); container_distance: stages/depth/container_frame.py
+  channels: [gx, gy, magnitude]   # input channels written for a task that names none (stages/depth/sobel.py)
 
-train:                       # outcome models (stages/models: outcome list shows the registry)
-  models:                    # task -> registered model
-    cuboid_placement: unet_small          # pixel-wise modes + container + background (MultiNet role)
-    cuboid_placement_single: cnn_small    # one judged cuboid per image: a classifier
-    clutter_placement: cnn_small          # one judged object (the bottle) per image
-    stacking: cnn_small                   # one judged object (the placed box) per image
-  model_kwargs: {}           # task -> keyword arguments of the model's builder
-  channels: [gx, gy, magnitude]    # input channels of each task's own model (SPEC A6: Sobel) ...
-  task_channels:             # ... or these: the YCB tasks also see what the placement changed, and
-    clutter_placement: [gx, gy, magnitude, change, container_distance]   # the bin's inner box
-    stacking: [gx, gy, magnitude, change]
+train:                       # how every outcome model trains (a task's own model: tasks.<task>.train)
+  channels: [gx, gy, magnitude]    # input channels of a task's model that names none (SPEC A6: Sobel)
   variants:                  # more models of a task, trained and scored alike: models/<task>/variants/<name>/
-    # the thesis's classifier family, on fewer epochs for the time budget (resnet18_depth, the
-    # full ResNet-18, trains 3.5x slower than resnet_slim and 15x slower than cnn_small on a CPU)
+    # the thesis's classifier family (resnet_slim; outcome list shows the registry), on fewer epochs
     clutter_placement_resnet: {task: clutter_placement, model: resnet_slim, channels: [gx, gy, magnitude, change, container_distance], epochs: 6}
     stacking_resnet: {task: stacking, model: resnet_slim, channels: [gx, gy, magnitude, change], epochs: 6}
     stacking_raw_depth: {task: stacking, model: cnn_small, channels: [gx, gy, depth, change], epochs: 12}   # SPEC A6's variant
-                             # (12 epochs: 96.2 / 97.0 %, 20: 96.2 / 96.2 %, on one dataset; resnet_slim at 4 epochs lost 1.9 points)
   ensembles:                 # trained classifiers of a task averaged into one: models/<task>/ensembles/<name>/
     stacking_ensemble: {task: stacking, members: [stacking, stacking_raw_depth, stacking_resnet]}
-  epochs: 12
-  task_epochs:               # task -> epochs instead: the YCB tasks' models still improve after 12
-    clutter_placement: 30    # (clutter with container_distance: 95.8 % after 20, 96.6 % after 30)
-    stacking: 20
-    cuboid_placement: 6      # unet_small, NHWC: presence/absence 96.0 % in 2/3 of the time of 9 epochs (96.3 %)
-    cuboid_placement_single: 6   # 99.4 % after 6 as after 12 on 10,000 episodes, in half the time; 99.2 % on 5,000
+  epochs: 12                 # of a task's models unless tasks.<task>.train.epochs says otherwise
   batch_size: 64
-  learning_rate: 0.002
+  learning_rate: 0.002       # one-cycle schedule's peak (AdamW)
   weight_decay: 0.0001
-  patience: 5                # epochs without a better validation loss before stopping (one-cycle: the best come late)
-  aux_features: {}           # task -> outcome features its classifiers also regress while training (multi-task), e.g.
-                             # {clutter_placement: [centroid_above_rim_m, rel_xy_max, rel_z]}: +0.3 to +0.6 points there
-                             # on Sobel + change, -0.8 with container_distance (95.8 against 96.6 %)
-  aux_weight: 1.0            # that regression loss's weight beside the cross-entropy
+  patience: 5                # epochs without a better validation loss before stopping
+  aux_weight: 1.0            # weight of the auxiliary regression loss (tasks.<task>.train.aux_features)
   validation_share: 0.05     # SPEC A7: 95 % train / 5 % validation, by episode
   split_seed: 0
-  seed: 0
+  seed: 0                    # initial weights, shuffling and augmentation
   device: auto               # auto: CUDA when present, else CPU
   threads: 0                 # torch CPU threads; 0 = one per core
-  class_weighting: sqrt_balanced
+  class_weighting: sqrt_balanced   # none | sqrt_balanced: loss weights 1 / sqrt(class share)
   flip_augment: true         # mirror images left-right (gx changes sign)
-  precision: auto            # bf16 autocast where the CPU/GPU has native bf16 (about 1.7x faster), else fp32
-  compile: auto              # torch.compile the training steps of models registered as faster so, on a CPU with g++
-                             # (cnn_small: 25 % more images/s on 2 cores; true / false to force)
+  precision: auto            # auto: bf16 autocast where the CPU/GPU has native bf16, else fp32
+  compile: auto              # auto: torch.compile the models registered as faster so, on a CPU with g++
   bn_recalibration_images: 512   # batch-norm statistics recomputed from this many training images before each validation
-  channels_last: auto        # NHWC memory layout while training, the same arithmetic; auto: the models registered as
-                             # faster so (unet_small: 25 % more images/s on 2 cores), in fp32 on a CPU (slower under bf16)
+  channels_last: auto        # NHWC memory layout while training; auto: the models registered as faster so, fp32 on a CPU
 
 evaluate:
   presence_min_pixels: 20    # a predicted mode counts as present from this many pixels

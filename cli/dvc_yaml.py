@@ -4,8 +4,9 @@ Every stage of ``dvc.yaml`` comes from a :class:`pipeline.stage.DvcStage` of a
 :class:`pipeline.stage.StageSpec` (:mod:`stages.catalogue`): its command is ``outcome run``,
 its params and outs are the declared ones, and its deps are the declared data and assets
 followed by the project code the stage's module imports, directly or not
-(:mod:`pipeline.code_deps`), so a change to any of that code reruns the stage and a change
-elsewhere does not. ``{task}`` and ``{variant}`` become DVC's ``${item}``, ``${item.task}``
+(:mod:`cli.code_deps`): each module of the stage families and libraries, and the
+framework, schema and task folders as a whole (:data:`WHOLE`). A change to any of that code
+reruns the stage; a change to a module it does not import does not. ``{task}`` and ``{variant}`` become DVC's ``${item}``, ``${item.task}``
 and ``${key}``.
 """
 
@@ -20,7 +21,7 @@ from rich.console import Console
 from ruamel.yaml import YAML
 from ruamel.yaml.comments import CommentedMap, CommentedSeq
 
-from pipeline.code_deps import closure_files, covering
+from cli.code_deps import closure_files, covering
 from pipeline.stage import DvcStage, Output, StageSpec
 from stages.catalogue import SPECS, tasks_of_kind
 
@@ -30,6 +31,9 @@ stages/<family>/__init__.py) and the project code each stage imports. Do not edi
 hand: change a declaration and run the command again (tests check the file is current).
 Every command is 'outcome run STAGE --task TASK'; every knob is in params.yaml.
 """
+# Folders a stage depends on as a whole when it imports from them: the framework, the artefact
+# schemas and the tasks (the registry imports every task). Elsewhere each module is a dep.
+WHOLE = ("pipeline", "schemas", "stages/tasks")
 FOREACH = {"placement": "${placement_tasks}", "variants": "${train.variants}", "ensembles": "${train.ensembles}"}
 
 
@@ -74,7 +78,7 @@ def stage_body(spec: StageSpec, dvc: DvcStage, root: Path) -> CommentedMap:
     task = {"placement": "${item}", "variants": "${item.task}", "ensembles": "${item.task}"}.get(dvc.over or "", dvc.task)
     cmd = f"outcome run {spec.name}" + (f" --task {task}" if task else "") + (" --variant ${key}" if dvc.takes_variant else "")
     body = CommentedMap(cmd=cmd)
-    code = covering(root, closure_files(root, spec.module))
+    code = covering(root, closure_files(root, spec.module), whole=WHOLE)
     deps = [_fill(d, dvc) for d in dvc.deps] + [c for c in code if c not in dvc.deps]
     if deps:
         body["deps"] = CommentedSeq(deps)

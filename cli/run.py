@@ -8,12 +8,14 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from rich.console import Console
 from rich.table import Table
 
-from pipeline.code_deps import PROJECT_PACKAGES
+from cli.code_deps import PROJECT_PACKAGES
 from pipeline.errors import FactoryError
+from pipeline.params import ParamsView
 from pipeline.paths import find_root
 from pipeline.runner import RunnerOptions
 from pipeline.stage import StageContext, StageSpec
@@ -49,6 +51,33 @@ def check_task(spec: StageSpec, task: str | None) -> None:
                            f"it runs on {', '.join(allowed)}")
 
 
+def variant_source(spec: StageSpec, params: Any, variant: str | None, task: str | None) -> str | None:
+    """Where ``--variant`` is defined for ``spec`` (``variants`` or ``ensembles`` of ``train``),
+    checked against the stage and the task before any work; None without ``--variant``."""
+    sources = [d.over for d in spec.dvc if d.takes_variant]
+    if variant is None:
+        if sources and not spec.dvc_stage_for(task, TASKS.get(task).kind if task else None, None):
+            what = "an ensemble" if sources[0] == "ensembles" else "a model variant"
+            raise FactoryError(f"stage {spec.name!r} needs --variant NAME, {what} of train.{sources[0]} "
+                               f"(defined: {', '.join(getattr(params.train, sources[0])) or 'none'})")
+        return None
+    if not sources:
+        raise FactoryError(f"stage {spec.name!r} takes no --variant (train, evaluate and ensemble do)")
+    for source in sources:
+        entry = getattr(params.train, source).get(variant)
+        if entry is not None:
+            if entry.task != task:
+                what = "a model" if source == "variants" else "an ensemble"
+                raise FactoryError(f"--variant {variant!r} is {what} of task {entry.task!r}, not {task!r}")
+            return source
+    known = ", ".join(sorted(n for source in sources for n in getattr(params.train, source))) or "none"
+    where = " or ".join(f"train.{source}" for source in sources)
+    hint = ""
+    if "ensembles" not in sources and variant in params.train.ensembles:
+        hint = f"; {variant!r} is an ensemble: outcome run ensemble --variant {variant}"
+    raise FactoryError(f"--variant {variant!r}: not in {where} (defined: {known}){hint}")
+
+
 def run_stage(args: argparse.Namespace, console: Console) -> None:
     spec = STAGES.get(args.stage)
     root = (args.root or find_root()).resolve()
@@ -58,9 +87,13 @@ def run_stage(args: argparse.Namespace, console: Console) -> None:
     params = load_project_params(args.params or root / "params.yaml", args.overrides)
     if args.task:
         task_params(params, args.task)
+    source = variant_source(spec, params, args.variant, args.task)
     runner = RunnerOptions(workers=args.workers, scheduler=args.scheduler)
     runner.resolved_workers()  # a bad --workers fails here, before any work
-    ctx = StageContext(spec.name, params, root, args.task, runner, console, args.variant)
+    dvc = spec.dvc_stage_for(args.task, TASKS.get(args.task).kind if args.task else None, source)
+    # The stage sees the params keys its dvc.yaml stage tracks, and no others.
+    view = ParamsView(params, dvc.declared_params(args.task, args.variant), owner=f"stage {spec.name!r}")
+    ctx = StageContext(spec.name, view, root, args.task, runner, console, args.variant, source == "ensembles")
     loaded = set(sys.modules)
     run = spec.load()
     started = time.perf_counter()

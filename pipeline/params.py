@@ -171,8 +171,80 @@ def load(model: type[M], path: Path, overrides: Iterable[str] = ()) -> M:
     return validate(model, raw, source=str(path))
 
 
-def params_hash(*sections: BaseModel | Mapping[str, Any]) -> str:
-    """Stable hash (sha256, 16 hex digits) of the resolved sections that shape an artefact."""
-    dumped = [s.model_dump(mode="json") if isinstance(s, BaseModel) else dict(s) for s in sections]
+def params_hash(*sections: Any) -> str:
+    """Stable hash (sha256, 16 hex digits) of the resolved sections that shape an artefact
+    (pydantic sections, :class:`ParamsView` s or mappings)."""
+    dumped = [dict(s) if isinstance(s, Mapping) else s.model_dump(mode="json") for s in sections]
     payload = json.dumps(dumped, sort_keys=True)
     return hashlib.sha256(payload.encode()).hexdigest()[:16]
+
+
+class UndeclaredParamError(RuntimeError):
+    """A stage read a params key that its declaration does not list (a bug in the stage or its declaration)."""
+
+
+class ParamsView:
+    """The keys of a params tree that a stage declared it reads, and nothing else.
+
+    ``declared`` holds dotted keys (``render``, ``simulate.seed``, ``tasks.stacking.render``).
+    Reading a declared key gives its real value (a section, a mapping, a number); reading a
+    key above declared ones gives a view of those below it; reading any other key raises
+    :class:`UndeclaredParamError`, so a stage cannot depend on a parameter that ``dvc.yaml``
+    does not track for it. :meth:`model_dump` gives the declared part as plain data (what
+    :func:`params_hash` hashes).
+    """
+
+    __slots__ = ("_node", "_declared", "_path", "_owner")
+
+    def __init__(self, node: Any, declared: Iterable[str], owner: str = "the stage", _path: tuple[str, ...] = ()):
+        self._node = node
+        self._declared = tuple(tuple(k.split(".")) for k in declared)
+        self._path = _path
+        self._owner = owner
+
+    def _child(self, name: str, value: Any) -> Any:
+        path = (*self._path, name)
+        if any(path[: len(key)] == key for key in self._declared):
+            return value
+        below = tuple(".".join(key) for key in self._declared if key[: len(path)] == path and len(key) > len(path))
+        if below:
+            return ParamsView(value, below, self._owner, path)
+        known = ", ".join(".".join(k) for k in self._declared)
+        raise UndeclaredParamError(f"{self._owner} read params key {'.'.join(path)!r}, which its declaration does not "
+                                   f"list (it reads: {known}); declare it in its DvcStage params")
+
+    def _keys(self) -> list[str]:
+        depth = len(self._path)
+        return list(dict.fromkeys(key[depth] for key in self._declared if key[:depth] == self._path))
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("__"):
+            raise AttributeError(name)
+        return self._child(name, getattr(self._node, name))
+
+    def __getitem__(self, name: str) -> Any:
+        return self._child(name, self._node[name])
+
+    def get(self, name: str, default: Any = None) -> Any:
+        return self[name] if name in self._node and name in self._keys() else self._child(name, default)
+
+    def __contains__(self, name: object) -> bool:
+        if name not in self._keys():
+            self._child(str(name), None)  # raises: asking about an undeclared key reads it
+        return name in self._node
+
+    def model_dump(self, mode: str = "json") -> dict[str, Any]:
+        """The declared keys below this view, as plain data."""
+        dumped = {}
+        for name in self._keys():
+            value = self[name] if isinstance(self._node, Mapping) else getattr(self, name)
+            if isinstance(value, (ParamsView, BaseModel)):
+                dumped[name] = value.model_dump(mode=mode)
+            elif isinstance(value, Mapping):
+                dumped[name] = {k: (v.model_dump(mode=mode) if isinstance(v, BaseModel) else v) for k, v in value.items()}
+            else:
+                dumped[name] = value
+        return dumped
+
+    def __repr__(self) -> str:
+        return f"ParamsView({'.'.join(self._path) or '<root>'}: {', '.join(self._keys())})"

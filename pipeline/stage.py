@@ -5,8 +5,9 @@ else about it: its name and help, where its function lives (imported only when t
 runs, so declaring a stage costs nothing), the params section it owns, and the
 :class:`DvcStage` entries of ``dvc.yaml`` it makes: over which tasks or models it runs,
 the params keys it reads, the data it reads and the outputs it writes. ``dvc.yaml`` is
-generated from these declarations (``outcome dvc-yaml``); the code it depends on is
-found from the imports of its module (:mod:`pipeline.code_deps`).
+generated from these declarations (``outcome dvc-yaml``), with the code each stage imports
+as its code deps. ``outcome run`` gives a stage a :class:`pipeline.params.ParamsView` of the
+keys its ``dvc.yaml`` stage tracks, so it cannot read a key that DVC does not watch for it.
 
 The framework resolves the parameters, the project root, the task and the runner options
 into a :class:`StageContext`; the stage reads only its inputs and writes only its
@@ -47,7 +48,8 @@ class StageContext:
     task: str | None = None
     runner: RunnerOptions = field(default_factory=RunnerOptions)
     console: Console = field(default_factory=lambda: Console(stderr=True))
-    variant: str | None = None  # a model variant (``train.variants``), for the stages that train and score one
+    variant: str | None = None  # a model variant (``train.variants``) or ensemble, for the stages that train and score one
+    ensemble: bool = False  # ``variant`` names an ensemble (``train.ensembles``), not a variant
 
     @property
     def paths(self) -> TaskPaths:
@@ -129,6 +131,10 @@ class DvcStage:
     def takes_variant(self) -> bool:
         return self.over in ("variants", "ensembles")
 
+    def declared_params(self, task: str | None, variant: str | None) -> tuple[str, ...]:
+        """Its params keys with ``{task}`` and ``{variant}`` filled in."""
+        return tuple(key.format(task=task, variant=variant) for key in self.params)
+
 
 @dataclass(frozen=True)
 class StageSpec:
@@ -159,6 +165,17 @@ class StageSpec:
     def takes_variant(self) -> bool:
         """Whether it takes ``--variant`` (a DVC stage of it runs over variants or ensembles)."""
         return any(d.takes_variant for d in self.dvc)
+
+    def dvc_stage_for(self, task: str | None, kind: str | None, source: str | None) -> DvcStage | None:
+        """The DVC stage that a run on ``task`` (of ``kind``) makes, with ``source`` the entry of
+        ``train`` that ``--variant`` names (``variants`` or ``ensembles``, None without one)."""
+        for dvc in self.dvc:
+            if source is not None:
+                if dvc.over == source:
+                    return dvc
+            elif not dvc.takes_variant and (dvc.task == task if dvc.task else dvc.over == kind):
+                return dvc
+        return None
 
     def load(self) -> Callable[[StageContext], dict[str, Any]]:
         """The stage's function (its module is imported here, when the stage runs)."""

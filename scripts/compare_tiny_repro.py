@@ -10,11 +10,13 @@ every file under ``datasets/`` and ``models/`` is compared byte for byte.
     python scripts/compare_tiny_repro.py --before HEAD --after HEAD      # what differs run to run
 
 A file that differs is described: for Parquet whether the data or only the key-value
-metadata (provenance) differ, for JSON the keys whose values differ. ``--ignore-timing``
-leaves out what measures the machine rather than the data (the single-image inference
-times in ``metrics.json`` and the model cards). The last line of output is one JSON
-object: files compared, identical and differing, and the differing paths. The exit
-status is 1 when a file differs, else 0.
+metadata (provenance) differ and which provenance fields, for MCAP the messages and the
+metadata, for a checkpoint the weights and the entries, for JSON the keys whose values
+differ. ``--ignore-timing`` leaves out what measures the machine rather than the data (the
+training speed and single-image inference times in checkpoints, ``metrics.json`` and the
+model cards). The last line of output is one JSON object: files compared, identical
+(``same_bytes`` of them byte for byte, the rest but for their timings), differing, and the
+differing paths. The exit status is 1 when a file differs, else 0.
 """
 
 from __future__ import annotations
@@ -241,11 +243,13 @@ def main() -> int:
     found = {side: artefacts(root) for side, root in sides.items()}
     names = sorted(set(found["before"]) | set(found["after"]))
     differing: dict[str, str] = {}
+    same_bytes = 0
     for name in names:
         a, b = found["before"].get(name), found["after"].get(name)
         if a is None or b is None:
             differing[name] = f"only {'after' if a is None else 'before'}"
             continue
+        same_bytes += a.read_bytes() == b.read_bytes()
         why = describe(a, b, args.ignore_timing)
         if why:
             differing[name] = why
@@ -254,7 +258,8 @@ def main() -> int:
     if args.keep is None:
         shutil.rmtree(base, ignore_errors=True)
     print(json.dumps({"before": args.before, "after": args.after, "files": len(names),
-                      "identical": len(names) - len(differing), "differing": len(differing),
+                      "identical": len(names) - len(differing), "same_bytes": same_bytes,
+                      "differing_in_timing_only": len(names) - len(differing) - same_bytes, "differing": len(differing),
                       "differing_files": sorted(differing)}))
     return 1 if differing else 0
 

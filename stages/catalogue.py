@@ -30,6 +30,15 @@ SPECS: tuple[StageSpec, ...] = tuple(spec for family in FAMILIES for spec in fam
 STAGES: Registry[StageSpec] = catalogue(SPECS)
 
 
+def deep_merge(defaults: dict[str, Any], given: dict[str, Any]) -> dict[str, Any]:
+    """``given`` over ``defaults``, block by block: a task variant's defaults fill what the file leaves out."""
+    merged = dict(defaults)
+    for key, value in given.items():
+        base = merged.get(key)
+        merged[key] = deep_merge(base, value) if isinstance(base, dict) and isinstance(value, dict) else value
+    return merged
+
+
 def tasks_of_kind(kind: str) -> list[str]:
     """The registered tasks of ``kind`` (``placement`` or ``pile``), sorted."""
     return [name for name in TASKS if TASKS.get(name).kind == kind]
@@ -45,7 +54,7 @@ class _TasksBase(Section):
         for name in TASKS:
             given = data.get(name, {})
             if isinstance(given, dict):
-                merged[name] = {**TASKS.get(name).defaults, **given}
+                merged[name] = deep_merge(TASKS.get(name).defaults, given)
         return merged
 
 

@@ -30,7 +30,9 @@ def write_params(root: Path, **task_overrides) -> Path:
     # Small and quick everywhere else too: the stages have tests of their own.
     # Two epochs for every model, variants included, and eager: compiling each input shape
     # costs more than training these few images (train.compile has tests of its own).
-    params["train"].update({"epochs": 2, "task_epochs": {}, "compile": False, "threads": 1, "validation_share": 0.25})
+    params["train"].update({"epochs": 2, "compile": False, "threads": 1, "validation_share": 0.25})
+    for block in params["tasks"].values():
+        block.get("train", {}).pop("epochs", None)  # every task's models: train.epochs
     for variant in params["train"]["variants"].values():
         variant.pop("epochs", None)
     params["evaluate"]["timing_runs"] = 5

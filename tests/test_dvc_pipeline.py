@@ -170,13 +170,14 @@ def test_dvc_yaml_outs_are_the_stage_paths():
     assert checked >= 4 * 6 + 2  # six stages for each placement task at least, and two model variants
 
 
-def test_a_stage_depends_on_the_code_it_imports_and_on_no_other(tmp_path):
-    """The modes stage lists schemas/features.py (where the keys' words live) and its own
+def test_a_stage_depends_on_the_code_it_imports_and_on_no_other():
+    """The modes stage's deps cover schemas/features.py (where the keys' words live) and its own
     modules, and not the render stage's."""
-    modes = generate(REPO).split("\n  modes:\n", 1)[1].split("\n  labels:\n", 1)[0]
-    for dep in ("schemas/features.py", "stages/modes/discovery.py", "stages/modes/clustering.py", "stages/modes/keys.py"):
-        assert f"- {dep}\n" in modes, dep
-    assert "stages/imaging/render.py" not in modes and "stages/learning" not in modes
+    modes = yaml.safe_load(generate(REPO))["stages"]["modes"]["do"]["deps"]
+    deps = [Path(d) for d in modes]
+    for module in ("schemas/features.py", "stages/modes/discovery.py", "stages/modes/clustering.py", "stages/modes/keys.py"):
+        assert any(Path(module) == d or d in Path(module).parents for d in deps), module
+    assert not any(str(d).startswith(("stages/imaging", "stages/learning", "stages/depth/raycast")) for d in deps)
 
 
 def _variants_of(stage: dict) -> list[str]:

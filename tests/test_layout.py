@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from pipeline.code_deps import PROJECT_PACKAGES, module_file
+from cli.code_deps import PROJECT_PACKAGES, module_file
 from pipeline.registry import Registry
 from pipeline.stage import DvcStage, StageSpec, catalogue
 from stages import catalogue as stage_catalogue

@@ -18,31 +18,33 @@ from stages.imaging.params import PreprocessParams, RenderParams
 EPISODES, FEATURES, MODES = str(TEMPLATE.episodes_dir), str(TEMPLATE.features), str(TEMPLATE.modes_dir / "modes.parquet")
 # The container boxes of the container_distance channel come from the episodes table.
 PREPROCESS_DEPS = (EPISODES, FEATURES, MODES)
+# The scene is rebuilt with simulate's physics; the task's own camera and plane removal.
+RENDER_KEYS = ("render", "simulate.seed", "simulate.physics", "tasks.{task}.render")
+PREPROCESS_KEYS = ("preprocess", "tasks.{task}.preprocess")
 
 STAGES = (
     StageSpec(
         "render", "synthetic Kinect depth frames of every episode's final scene", "stages.imaging.render:run",
         section=("render", RenderParams),
-        dvc=(DvcStage(over="placement", params=("render", "simulate.seed"), deps=(EPISODES, "assets/ycb"),
+        dvc=(DvcStage(over="placement", params=RENDER_KEYS, deps=(EPISODES, "assets/ycb"),
                       outs=(Output(str(TEMPLATE.depth_dir)),)),),
     ),
     StageSpec(
         "preprocess", "bitmaps, Sobel channels and mode targets from the depth frames", "stages.imaging.preprocess:run",
         section=("preprocess", PreprocessParams),
-        dvc=(DvcStage(over="placement", params=("preprocess",), deps=(str(TEMPLATE.depth_dir), *PREPROCESS_DEPS),
+        dvc=(DvcStage(over="placement", params=PREPROCESS_KEYS, deps=(str(TEMPLATE.depth_dir), *PREPROCESS_DEPS),
                       outs=(Output(str(TEMPLATE.preprocessed_dir)),)),),
     ),
     StageSpec(
         "render_robust", "the validation episodes from other views with other noise", "stages.imaging.robust:run_render",
         dvc=(DvcStage(over="placement",
-                      params=("render", "simulate.seed", "evaluate.robust_seed", "train.validation_share",
-                              "train.split_seed"),
+                      params=(*RENDER_KEYS, "evaluate.robust_seed", "train.validation_share", "train.split_seed"),
                       deps=(EPISODES, "assets/ycb"), outs=(Output(str(TEMPLATE.depth_robust_dir)),),
                       note="The second synthetic test set: the validation episodes from other views, other noise."),),
     ),
     StageSpec(
         "preprocess_robust", "network inputs of the second synthetic test set", "stages.imaging.robust:run_preprocess",
-        dvc=(DvcStage(over="placement", params=("preprocess",),
+        dvc=(DvcStage(over="placement", params=PREPROCESS_KEYS,
                       deps=(str(TEMPLATE.depth_robust_dir), *PREPROCESS_DEPS),
                       outs=(Output(str(TEMPLATE.preprocessed_robust_dir)),)),),
     ),

@@ -4,7 +4,7 @@ Reads ``datasets/<task>/depth/frames-*.parquet``, ``datasets/<task>/features.par
 when it exists, ``datasets/<task>/modes/modes.parquet``. For every frame flagged ``ok``:
 heights in the tabletop frame -> B-bit bitmap, crop around the container, resize
 (:mod:`stages.depth.bitmap`), then the input channels normalised about half the bit depth
-(:mod:`stages.depth.sobel`: Sobel Gx, Gy, magnitude by default; ``preprocess.task_channels``
+(:mod:`stages.depth.sobel`: Sobel Gx, Gy, magnitude by default; ``tasks.<task>.preprocess.channels``
 may add the raw bitmap ``depth`` and, for a task that renders the scene before the
 release, the height ``change`` since then). Targets: the mode map (each object's pixels take its
 placement's class, container and background are classes of their own) and the image's
@@ -245,10 +245,11 @@ def preprocess_from(ctx: StageContext, depth_dir: Path, out_dir: Path) -> dict[s
     """Preprocess the depth shards in ``depth_dir`` of ``ctx.task`` into ``out_dir``."""
     task = TASKS.get(ctx.task)
     params: PreprocessParams = ctx.params.preprocess
+    own = ctx.task_params.preprocess
     paths = ctx.paths
-    channels = params.channels_of(ctx.task)
+    channels = own.channels_or(params.channels)
     if NEEDS_BEFORE in channels and task.scene_before_release is None:
-        raise ConfigError(f"preprocess channels of {ctx.task}: {NEEDS_BEFORE!r} needs a frame from before the release, "
+        raise ConfigError(f"tasks.{ctx.task}.preprocess.channels: {NEEDS_BEFORE!r} needs a frame from before the release, "
                           f"and {ctx.task} renders none (tasks with one: the YCB tasks)")
     if not depth_dir.is_dir():
         raise SchemaError(f"{depth_dir}: depth frames not found; run 'outcome run render --task {ctx.task}' first")
@@ -263,9 +264,9 @@ def preprocess_from(ctx: StageContext, depth_dir: Path, out_dir: Path) -> dict[s
     shards = _depth_shards(files, modes, class_index, boxes)
     # sha256 of the bytes already read: what file_digest would compute, without a second read.
     inputs.update({depth_dir / s.name: hashlib.sha256(s.data).hexdigest() for s in shards})
-    provenance = Provenance(schema="", schema_version=0, stage=STAGE, params_hash=params_hash(params),
+    provenance = Provenance(schema="", schema_version=0, stage=STAGE, params_hash=params_hash(params, own),
                             inputs={str(p.relative_to(ctx.root)): d for p, d in inputs.items()})
-    bitmap = params.bitmap_of(ctx.task)
+    bitmap = own.bitmap_within(params.bitmap, ctx.task)
     work = functools.partial(preprocess_shard, bitmap=bitmap, channels=channels, class_names=class_names,
                              provenance=provenance)
     flags: Counter = Counter()

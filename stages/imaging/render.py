@@ -6,7 +6,7 @@ rest (``Task.render_scene`` where a task has one, else ``Task.final_scene``), sa
 cast the ideal depth and the instance mask (:mod:`stages.depth.raycast`), apply the
 Kinect model (:func:`stages.depth.kinect.simulate_kinect`, from its own generator
 ``episode_rng(seed, task + ".kinect", episode)``), and remove the ground plane by RANSAC
-where ``render.plane_removal_tasks`` lists the task (SPEC A5: on for cuboid_placement).
+where the task's ``tasks.<task>.render.plane_removal`` says so (SPEC A5: on for the cuboid tasks).
 ``render.seed`` other than 0 renders the same episodes from other viewpoints with other
 noise (streams ``task + ".<seed>.camera"`` and ``".<seed>.kinect"``), for a robustness test set.
 A task that declares ``scene_before_release`` (the YCB tasks) gets a second depth image of
@@ -53,12 +53,13 @@ from stages.depth.camera import Intrinsics, project
 from stages.depth.kinect import simulate_kinect
 from stages.depth.planes import PlaneRemovalParams, remove_ground_plane
 from stages.depth.raycast import geom_labels, raycast
-from stages.depth.viewpoint import Viewpoint, geom_containing, sample_viewpoint
+from stages.depth.viewpoint import Viewpoint, ViewpointParams, geom_containing, sample_viewpoint
 from stages.imaging.depth_mcap import FrameView, frames_shard, parquet_bytes, worker_setup
 from stages.imaging.params import RenderParams
 from stages.tasks import TASKS
 from stages.tasks.base import RenderScene, Task
 from stages.tasks.physics import pose_at_rest
+from stages.tasks.settings import RenderSettings
 
 STAGE = "render"
 SUMMARY_COLUMNS = ["flag", "valid_share", "plane_removed_share", "plane_error_deg"]
@@ -133,8 +134,21 @@ def before_release_depth(task, scene: RenderScene, objects, view, params: Render
     return remove_ground_plane(measured, params.intrinsics, plane).depth_m
 
 
+@dataclass(frozen=True)
+class TaskCamera:
+    """What a task's own settings (``tasks.<task>.render``) make of ``render``'s: the ranges its
+    camera is drawn from and its plane removal."""
+
+    viewpoint: ViewpointParams
+    plane: PlaneRemovalParams
+
+    @classmethod
+    def of(cls, render: RenderParams, task: RenderSettings, name: str) -> "TaskCamera":
+        return cls(task.viewpoint_within(render.viewpoint, name), task.plane_removal_within(render.plane_removal))
+
+
 def render_frame(task_name: str, episode: dict, objects: tuple, physics: Any, params: RenderParams,
-                 plane: PlaneRemovalParams, seed: int) -> tuple[dict, FrameView]:
+                 camera: TaskCamera, seed: int) -> tuple[dict, FrameView]:
     """One episode's frame: its table row (:data:`FRAMES_V2`) and its MCAP view.
 
     Flags, in the order they are checked: ``camera_inside_object`` (the sampled camera
@@ -151,7 +165,7 @@ def render_frame(task_name: str, episode: dict, objects: tuple, physics: Any, pa
         objects: Its rows of the objects table, in object order.
         physics: ``simulate.physics`` (the scene is rebuilt with the same model options).
         params: The ``render`` section.
-        plane: Plane removal for this task (:meth:`RenderParams.plane_params`).
+        camera: The task's viewpoint ranges and plane removal (:class:`TaskCamera`).
         seed: The global seed (``simulate.seed``).
     """
     intr = params.intrinsics
@@ -161,7 +175,8 @@ def render_frame(task_name: str, episode: dict, objects: tuple, physics: Any, pa
     centre = np.array([episode["container_x_m"], episode["container_y_m"],
                        episode["container_floor_z_m"] + episode["container_height_m"] / 2])
     stream = task_name if params.seed == 0 else f"{task_name}.{params.seed}"
-    view = sample_viewpoint(params.viewpoint_of(task_name), centre, episode["container_yaw_rad"],
+    plane = camera.plane
+    view = sample_viewpoint(camera.viewpoint, centre, episode["container_yaw_rad"],
                             episode_rng(seed, f"{stream}.camera", index))
     depth = np.full(intr.shape, np.nan, dtype=np.float32)
     mask = np.zeros(intr.shape, dtype=np.uint8)
@@ -208,14 +223,13 @@ def render_frame(task_name: str, episode: dict, objects: tuple, physics: Any, pa
     return row, FrameView(index, flag, depth_mm, mask, view.pose, before_mm)
 
 
-def render_shard(shard: FrameShard, task_name: str, params: RenderParams, physics: Any,
+def render_shard(shard: FrameShard, task_name: str, params: RenderParams, camera: TaskCamera, physics: Any,
                  seed: int, provenance: Provenance) -> tuple[bytes, bytes, pa.Table]:
     """Render one shard on a dask worker: its Parquet bytes, MCAP bytes and summary columns."""
     worker_setup()  # one OpenCV thread; malloc fit for image-sized arrays
-    plane = params.plane_params(task_name)
     rows, views = [], []
     for episode, objects in zip(shard.episode_rows, shard.object_rows):
-        row, view = render_frame(task_name, episode, objects, physics, params, plane, seed)
+        row, view = render_frame(task_name, episode, objects, physics, params, camera, seed)
         rows.append(row)
         views.append(view)
     table = pa.Table.from_pylist(rows, schema=FRAMES_V2.arrow())
@@ -252,13 +266,14 @@ def render_into(ctx: StageContext, params: RenderParams, out_dir, keep_episodes=
         kept = pa.array(sorted(keep_episodes), pa.int64())
         episodes = episodes.filter(pc.is_in(episodes.column("episode"), kept))
         objects = objects.filter(pc.is_in(objects.column("episode"), kept))
+    own = ctx.task_params.render
     provenance = Provenance(
-        schema="", schema_version=0, stage=STAGE, params_hash=params_hash(params, {"seed": seed}),
+        schema="", schema_version=0, stage=STAGE, params_hash=params_hash(params, own, {"seed": seed}),
         inputs={str(p.relative_to(ctx.root)): file_digest(p) for p in (paths.episodes_table, paths.objects_table)},
     )
     shards = _shards(episodes, objects, params.shard_episodes)
-    work = functools.partial(render_shard, task_name=ctx.task, params=params, physics=ctx.params.simulate.physics,
-                             seed=seed, provenance=provenance)
+    work = functools.partial(render_shard, task_name=ctx.task, params=params, camera=TaskCamera.of(params, own, ctx.task),
+                             physics=ctx.params.simulate.physics, seed=seed, provenance=provenance)
     summaries: dict[int, pa.Table] = {}
     with staged_dir(out_dir) as out:
         for shard, (frames, mcap, summary) in run_shards(work, shards, ctx.runner, f"render {ctx.task}", ctx.console):

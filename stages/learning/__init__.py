@@ -16,12 +16,13 @@ from stages.learning.params import EvaluateParams, TrainParams
 
 PREPROCESSED, FEATURES = str(TEMPLATE.preprocessed_dir), str(TEMPLATE.features)
 VARIANT_DIR, ENSEMBLE_DIR = str(TEMPLATE.variant_dir("{variant}")), str(TEMPLATE.ensemble_dir("{variant}"))
-# What a trained model records of the images it was made for (outcome predict rebuilds them).
-INPUT_KEYS = ("preprocess", "render.plane_removal", "render.intrinsics")
-# The train keys every model of a task trains by; a task's own model also reads the per-task ones.
-PER_TASK_KEYS = ("models", "model_kwargs", "channels", "task_channels")
-COMMON_KEYS = tuple(f"train.{k}" for k in TrainParams.model_fields if k not in (*PER_TASK_KEYS, "variants", "ensembles"))
-OWN_KEYS = tuple(f"train.{k}" for k in TrainParams.model_fields if k not in ("variants", "ensembles"))
+# What a trained model records of the images it was made for (outcome predict rebuilds them),
+# and the task's own blocks: its model, epochs, channels, crop and plane removal.
+INPUT_KEYS = ("preprocess", "render.plane_removal", "render.intrinsics",
+              "tasks.{task}.train", "tasks.{task}.preprocess", "tasks.{task}.render")
+# The train keys every model of a task trains by (the task's own model also reads train.channels).
+COMMON_KEYS = tuple(f"train.{k}" for k in TrainParams.model_fields if k not in ("channels", "variants", "ensembles"))
+OWN_KEYS = ("train.channels", *COMMON_KEYS)
 SCORE_KEYS = ("evaluate.presence_min_pixels", "evaluate.timing_runs")
 SCORED = (PREPROCESSED, str(TEMPLATE.preprocessed_robust_dir))
 

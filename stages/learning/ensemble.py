@@ -21,7 +21,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from pipeline.errors import ConfigError, StageError
+from pipeline.errors import StageError
 from pipeline.stage import StageContext
 from stages.models.checkpoint import load_checkpoint, save_checkpoint
 from stages.models.zoo import InputSpec, create_model
@@ -64,13 +64,7 @@ def _check_agreement(names: list[str], metas: list[dict[str, Any]]) -> None:
 
 
 def run(ctx: StageContext) -> dict[str, Any]:
-    ensembles = ctx.params.train.ensembles
-    if ctx.variant is None or ctx.variant not in ensembles:
-        known = ", ".join(sorted(ensembles)) or "none"
-        raise ConfigError(f"the ensemble stage needs --variant NAME, an ensemble of train.ensembles (defined: {known})")
-    ensemble = ensembles[ctx.variant]
-    if ensemble.task != ctx.task:
-        raise ConfigError(f"--variant {ctx.variant!r} is an ensemble of task {ensemble.task!r}, not {ctx.task!r}")
+    ensemble = ctx.params.train.ensembles[ctx.variant]  # the CLI has checked it is an ensemble of this task
     names = list(ensemble.members)
     loaded = []
     for name in names:

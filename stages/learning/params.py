@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal
+from typing import Any, Literal
 
 from pydantic import Field, model_validator
 
@@ -17,7 +17,8 @@ class ModelVariant(Section):
     model: str = Field(description="registered model name (outcome list)")
     channels: tuple[Channel, ...] = Field(SOBEL_INPUT, description="input channels, a subset of the task's preprocessed ones")
     model_kwargs: dict[str, Any] = Field({}, description="keyword arguments of the model builder")
-    epochs: int | None = Field(None, ge=1, le=1000, description="train.epochs for this model (default: train.epochs)")
+    epochs: int | None = Field(None, ge=1, le=1000,
+                               description="epochs of this model (default: the task's, tasks.<task>.train.epochs, else train.epochs)")
     seed: int | None = Field(None, ge=0, description="train.seed for this model (default: train.seed): "
                                                      "the same model from other initial weights, e.g. for an ensemble")
 
@@ -30,20 +31,12 @@ class ModelEnsemble(Section):
 
 
 class TrainParams(Section):
-    """``train``: which model each task trains, and how."""
+    """``train``: how every model trains (a task's own model, its channels and epochs:
+    ``tasks.<task>.train``, :class:`stages.tasks.settings.TrainSettings`)."""
 
-    models: dict[str, str] = Field(
-        {"cuboid_placement": "unet_small", "cuboid_placement_single": "cnn_small",
-         "clutter_placement": "cnn_small", "stacking": "cnn_small"},
-        description="task -> registered model name",
-    )
-    model_kwargs: dict[str, dict[str, Any]] = Field({}, description="task -> keyword arguments of the model builder")
-    channels: tuple[Channel, ...] = Field(SOBEL_INPUT, description="input channels of every task's own model ...")
-    task_channels: dict[str, tuple[Channel, ...]] = Field({}, description="... or, per task, these")
+    channels: tuple[Channel, ...] = Field(SOBEL_INPUT, description="input channels of a task's model unless it sets its own")
     variants: dict[str, ModelVariant] = Field({}, description="name -> another model of a task (models/<task>/variants/<name>/)")
-    epochs: int = Field(12, ge=1, le=1000)
-    task_epochs: dict[str, Annotated[int, Field(ge=1, le=1000)]] = Field(
-        {}, description="task -> epochs of its models instead (its variants too, unless they set their own)")
+    epochs: int = Field(12, ge=1, le=1000, description="epochs of a task's models unless it sets its own")
     batch_size: int = Field(64, ge=1, le=4096)
     learning_rate: float = Field(2e-3, gt=0.0, le=1.0)
     weight_decay: float = Field(1e-4, ge=0.0, le=1.0)
@@ -66,9 +59,7 @@ class TrainParams(Section):
     channels_last: bool | Literal["auto"] = Field(
         "auto", description="train in NHWC memory layout, the same arithmetic: auto = the models registered as faster "
                             "so (unet_small: 25 % more images/s on 2 cores), in fp32 on a CPU (slower under bf16)")
-    aux_features: dict[str, tuple[str, ...]] = Field(
-        {}, description="task -> outcome features its classifiers also regress while training (stages/models/auxiliary.py)")
-    aux_weight: float = Field(1.0, ge=0.0, le=100.0, description="weight of that regression loss beside the cross-entropy")
+    aux_weight: float = Field(1.0, ge=0.0, le=100.0, description="weight of the auxiliary regression loss (tasks.<task>.train.aux_features) beside the cross-entropy")
     ensembles: dict[str, ModelEnsemble] = Field(
         {}, description="name -> trained classifiers of a task averaged into one (stages/learning/ensemble.py: models/<task>/ensembles/<name>/)")
 

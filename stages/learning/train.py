@@ -3,7 +3,7 @@
 Inputs: ``datasets/<task>/preprocessed/`` (network inputs and targets, schema
 ``depth.preprocessed``). Outputs: ``models/<task>/model.pt`` (a checkpoint loadable with
 ``torch.load(..., weights_only=True)``) and ``models/<task>/history.csv`` (a DVC plot).
-The model is ``train.models.<task>`` from the registry (``outcome list``); a classifier
+The model is the task's ``tasks.<task>.train.model`` from the registry (``outcome list``); a classifier
 learns the judged object's mode, a segmenter the per-pixel class map. The split is 95 % /
 5 % by episode, stable as the dataset grows (:mod:`stages.models.split`).
 
@@ -11,7 +11,7 @@ A *model variant* (``train.variants``) is another model of a task, trained on th
 images and split and scored the same way, with its own architecture, input channels or
 builder arguments: ``--variant NAME`` writes it to ``models/<task>/variants/<NAME>/``.
 
-``train.aux_features.<task>`` names outcome features (``datasets/<task>/features.parquet``)
+``tasks.<task>.train.aux_features`` names outcome features (``datasets/<task>/features.parquet``)
 that the task's classifiers also regress while training, a multi-task signal of how far an
 image lies from a mode's border (:mod:`stages.models.auxiliary`).
 
@@ -85,13 +85,6 @@ def resolve_channels_last(setting: bool | str, model: str, precision: str, devic
     return bool(setting)
 
 
-def chosen_model(params: TrainParams, task: str) -> str:
-    if task not in params.models:
-        raise ConfigError(f"train.models has no entry for task {task!r}; set train.models.{task}=MODEL "
-                          f"(models: {', '.join(MODELS.names())})")
-    return trainable(params.models[task], f"train.models.{task}")
-
-
 def trainable(name: str, key: str) -> str:
     """``name`` if it is a registered model that trains; an assembled one (an ensemble) is a ConfigError."""
     if MODELS.get(name).assembled:
@@ -114,50 +107,43 @@ class ModelRun:
 
 
 def model_run(ctx: StageContext) -> ModelRun:
-    """The task's own model, or the variant ``ctx.variant``; a variant of another task is an error."""
-    params: TrainParams = ctx.params.train
+    """The task's own model (``tasks.<task>.train``), or the variant ``ctx.variant`` of it
+    (the CLI has checked that the variant is the task's)."""
+    own = ctx.task_params.train
     if ctx.variant is None:
-        channels = tuple(params.task_channels.get(ctx.task, params.channels))
-        return ModelRun(chosen_model(params, ctx.task), channels, params.model_kwargs.get(ctx.task, {}), ctx.paths.models_dir,
-                        epochs=params.task_epochs.get(ctx.task))
-    variant = params.variants.get(ctx.variant)
-    if variant is None:
-        known = ", ".join(sorted(params.variants)) or "none"
-        hint = f"; {ctx.variant!r} is an ensemble: outcome run ensemble" if ctx.variant in params.ensembles else ""
-        raise ConfigError(f"--variant {ctx.variant!r}: not in train.variants (defined: {known}){hint}")
-    if variant.task != ctx.task:
-        raise ConfigError(f"--variant {ctx.variant!r} is a model of task {variant.task!r}, not {ctx.task!r}")
+        model = trainable(own.model, f"tasks.{ctx.task}.train.model")
+        channels = own.channels_or(ctx.params.train.channels)
+        return ModelRun(model, channels, own.model_kwargs, ctx.paths.models_dir, epochs=own.epochs)
+    variant = ctx.params.train.variants[ctx.variant]
     trainable(variant.model, f"train.variants.{ctx.variant}.model")  # an unknown name fails here, naming the registered ones
-    return ModelRun(variant.model, tuple(variant.channels), variant.model_kwargs,
-                    ctx.paths.variant_dir(ctx.variant), ctx.variant, variant.epochs or params.task_epochs.get(ctx.task),
-                    variant.seed)
+    return ModelRun(variant.model, tuple(variant.channels), variant.model_kwargs, ctx.paths.variant_dir(ctx.variant),
+                    ctx.variant, variant.epochs or own.epochs, variant.seed)
 
 
 def scored_model_dir(ctx: StageContext) -> Path:
     """The folder of the model that ``--variant`` names for evaluate: the task's own model, a
     variant's or an ensemble's (``train.ensembles``)."""
-    ensemble = ctx.params.train.ensembles.get(ctx.variant) if ctx.variant else None
-    if ensemble is None:
-        return model_run(ctx).out_dir
-    if ensemble.task != ctx.task:
-        raise ConfigError(f"--variant {ctx.variant!r} is an ensemble of task {ensemble.task!r}, not {ctx.task!r}")
-    return ctx.paths.ensemble_dir(ctx.variant)
+    if ctx.variant is None:
+        return ctx.paths.models_dir
+    return ctx.paths.ensemble_dir(ctx.variant) if ctx.ensemble else ctx.paths.variant_dir(ctx.variant)
 
 
 def auxiliary_of(ctx: StageContext, data: PreprocessedDataset, train: np.ndarray) -> AuxiliaryTargets | None:
-    """The auxiliary targets of the task's images (``train.aux_features``), or None without any."""
-    names = tuple(ctx.params.train.aux_features.get(ctx.task, ()))
+    """The auxiliary targets of the task's images (``tasks.<task>.train.aux_features``), or None without any."""
+    names = tuple(ctx.task_params.train.aux_features)
     if not names or ctx.params.train.aux_weight == 0:
         return None
     path = ctx.paths.features
     if not path.exists():
-        raise StageError(f"{path}: missing; train.aux_features.{ctx.task} needs the features stage's table")
+        raise StageError(f"{path}: missing; tasks.{ctx.task}.train.aux_features needs the features stage's table")
     table = read_parquet(path, TASKS.get(ctx.task).features_schema)
     return auxiliary_targets(table, data.episodes, names, train, str(path.relative_to(ctx.root)))
 
 
 def run(ctx: StageContext) -> dict[str, Any]:
     params: TrainParams = ctx.params.train
+    own = ctx.task_params.train
+    preprocess, images = ctx.params.preprocess, ctx.task_params.preprocess
     spec_of_run = model_run(ctx)
     name = spec_of_run.model
     kind = MODELS.get(name).kind
@@ -189,15 +175,17 @@ def run(ctx: StageContext) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     save_checkpoint(
         out / "model.pt", model.cpu(), data.classes, kwargs,
-        params=params.model_dump(mode="json"), params_hash=params_hash(params), task=ctx.task, variant=spec_of_run.variant,
+        params=params.model_dump(mode="json"), task_train=own.model_dump(mode="json"),
+        params_hash=params_hash(params, own), task=ctx.task, variant=spec_of_run.variant,
         data={str(folder.relative_to(ctx.root)): file_digest(folder)},
         history=result.history, best_epoch=result.best_epoch, train_images_per_s=round(result.images_per_s, 1),
         precision=precision, seed=seed, compiled=config.compile, channels_last=config.channels_last,
         images={"train": int((~val).sum()), "validation": int(val.sum())},
         # what outcome predict needs to turn a raw depth image into this model's input
-        preprocess={**ctx.params.preprocess.model_dump(mode="json"),  # with this task's own bitmap and crop
-                    "bitmap": ctx.params.preprocess.bitmap_of(ctx.task).model_dump(mode="json")},
-        plane_removal=ctx.params.render.plane_params(ctx.task).model_dump(mode="json"),
+        preprocess={**preprocess.model_dump(mode="json"),  # with this task's own channels, bitmap and crop
+                    "channels": list(images.channels_or(preprocess.channels)),
+                    "bitmap": images.bitmap_within(preprocess.bitmap, ctx.task).model_dump(mode="json")},
+        plane_removal=ctx.task_params.render.plane_removal_within(ctx.params.render.plane_removal).model_dump(mode="json"),
         auxiliary=None if aux is None else {"features": list(aux.names), "mean": list(aux.mean), "scale": list(aux.scale)},
         intrinsics=ctx.params.render.intrinsics.model_dump(mode="json"),
     )

@@ -15,7 +15,7 @@ heights, ``max(|x|, |y|)``), since training mirrors images (``train.flip_augment
 Measured on clutter_placement (default scale, cnn_small, seeds 0-2) with
 ``centroid_above_rim_m``, ``rel_xy_max`` and ``rel_z``: validation top-1 93.5 -> 93.8 %,
 second test set 93.1 -> 93.7 %, a gain within the spread between seeds (about 1 point),
-so ``train.aux_features`` is empty by default.
+so ``tasks.<task>.train.aux_features`` is empty by default.
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ def auxiliary_targets(features: pa.Table, episodes: np.ndarray, names: tuple[str
     numeric = [f.name for f in features.schema if pa.types.is_integer(f.type) or pa.types.is_floating(f.type)]
     unknown = [n for n in names if n not in numeric or n in ("episode", "object")]
     if unknown:
-        raise ConfigError(f"train.aux_features: {unknown} are not numeric features of {source} "
+        raise ConfigError(f"aux_features: {unknown} are not numeric features of {source} "
                           f"(have: {', '.join(n for n in numeric if n not in ('episode', 'object'))})")
     episode_column = features.column("episode").to_numpy()
     if len(np.unique(episode_column)) != len(episode_column):
@@ -87,7 +87,7 @@ class AuxiliaryHead(nn.Module):
         last = [m for m in classifier.modules() if isinstance(m, nn.Linear)]
         if not last:
             raise ConfigError(f"model {getattr(classifier, 'model_name', '?')!r} has no final nn.Linear to share "
-                              "features with an auxiliary head; set train.aux_features to {} for it")
+                              "features with an auxiliary head; set its task's train.aux_features to []")
         self.linear = nn.Linear(last[-1].in_features, outputs)
         self._features: torch.Tensor | None = None
         self._hook = last[-1].register_forward_pre_hook(self._keep)

@@ -10,7 +10,7 @@ Any ML engineer can use it without the rest of the pipeline::
 ``target="image"`` gives the judged object's mode (frames with exactly one judged object),
 ``target="pixels"`` the per-pixel class map (int64 H x W, 255 = ignore) for segmentation,
 over every frame. ``channels=("gx", "gy", "depth")`` keeps those input channels only, in
-that order (the folder must hold them: ``preprocess.task_channels``). DBSCAN's outliers (``noise``) are no mode: images of a noise placement
+that order (the folder must hold them: ``tasks.<task>.preprocess.channels``). DBSCAN's outliers (``noise``) are no mode: images of a noise placement
 are left out, and noise pixels are ignored.
 """
 
@@ -121,7 +121,7 @@ class PreprocessedDataset(Dataset):
             missing = [c for c in channels if c not in stored]
             if missing:
                 raise SchemaError(f"{folder}: the inputs hold channels {','.join(stored)}, not {','.join(missing)}; "
-                                  "add them to preprocess.task_channels for this task and rerun preprocess")
+                                  "add them to tasks.<task>.preprocess.channels and rerun preprocess")
         self.channels = tuple(channels) if channels is not None and frames.num_rows else stored
         self.x = torch.from_numpy(_decode_inputs(frames, rows, stored, self.channels))
 

@@ -64,7 +64,7 @@ def run(ctx: StageContext) -> dict[str, Any]:
     tparams = ctx.task_params
     paths = ctx.paths
     provenance = Provenance(
-        schema="", schema_version=0, stage=STAGE, params_hash=params_hash(sim.content_fields(), tparams)
+        schema="", schema_version=0, stage=STAGE, params_hash=params_hash(sim.content_fields(), tparams.scene())
     )
     if task.preflight is not None:
         task.preflight(tparams)

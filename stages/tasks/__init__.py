@@ -1,15 +1,26 @@
-"""Registered tasks. Importing this package registers every task with :data:`TASKS`."""
+"""The tasks: every subpackage of this package is a task family that registers its tasks
+with :data:`TASKS` when it is imported, and importing this package imports each of them.
 
+A new task is one such package (its ``__init__`` registers a :class:`Task`) and one
+``tasks.<name>`` block in ``params.yaml``; ``outcome dvc-yaml --write`` then adds its stages
+to ``dvc.yaml``. Shared parts: :mod:`stages.tasks.base` (the interface and registry),
+:mod:`stages.tasks.settings` (a placement task's render, preprocess and train blocks),
+:mod:`stages.tasks.physics` (settling), :mod:`stages.tasks.container`,
+:mod:`stages.tasks.placement_features`, :mod:`stages.tasks.ycb`.
+"""
+
+import importlib
 import os
+import pkgutil
 
 # MuJoCo picks its OpenGL back end when it is first imported. The factory renders
 # headless (no display, no GPU), so default to EGL (Mesa); a user's MUJOCO_GL wins.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from stages.tasks.base import TASKS, EpisodeResult, SceneBox, Task  # noqa: E402
-from stages.tasks.clutter import task as clutter_task  # noqa: E402,F401 - registers its tasks
-from stages.tasks.cuboid import task as cuboid_task  # noqa: E402,F401
-from stages.tasks.piles import task as piles_task  # noqa: E402,F401
-from stages.tasks.stacking import task as stacking_task  # noqa: E402,F401
 
-__all__ = ["TASKS", "EpisodeResult", "SceneBox", "Task"]
+FAMILIES = tuple(sorted(m.name for m in pkgutil.iter_modules(__path__) if m.ispkg))
+for _family in FAMILIES:
+    importlib.import_module(f"{__name__}.{_family}")
+
+__all__ = ["FAMILIES", "TASKS", "EpisodeResult", "SceneBox", "Task"]

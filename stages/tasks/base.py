@@ -15,12 +15,24 @@ from typing import Any, Literal
 
 import numpy as np
 import pyarrow as pa
+from pydantic import Field
 
 from pipeline.params import Section
 from pipeline.registry import Registry
 from schemas.table import McapProfile, TableSchema
 
 GROUND_RGBA = (0.55, 0.4, 0.25, 1.0)  # the ground of every task, in MuJoCo scenes and the trajectory view
+
+
+class TaskParams(Section):
+    """Base of every task's ``tasks.<task>`` block: its scene's keys (and, for a placement
+    task, the blocks of :mod:`stages.tasks.settings`)."""
+
+    episodes: int = Field(1, ge=1, le=10_000_000, description="episodes to simulate")
+
+    def scene(self) -> dict[str, Any]:
+        """The keys that shape the simulated episodes (what ``simulate`` records the hash of)."""
+        return self.model_dump(mode="json")
 
 
 @dataclass(frozen=True)
@@ -108,7 +120,7 @@ class Task:
     """
 
     name: str
-    params_model: type[Section]
+    params_model: type[TaskParams]
     episode_schema: TableSchema
     object_schema: TableSchema
     trajectory_profile: McapProfile
@@ -125,7 +137,7 @@ class Task:
     render_scene: Callable[..., RenderScene] | None = None
     kind: Literal["placement", "pile"] = "placement"
 
-    def default_params(self) -> Section:
+    def default_params(self) -> TaskParams:
         return self.params_model(**self.defaults)
 
 

@@ -104,7 +104,7 @@ def test_cuboid_frames_have_no_frame_before(tmp_path):
     write_params(tmp_path, episodes=2)
     assert run(tmp_path, "simulate", "cuboid_placement") == 0 and run(tmp_path, "render", "cuboid_placement") == 0
     assert all(f["before_depth_mm"] is None for f in frames(tmp_path, "cuboid_placement"))
-    params = load_project_params(tmp_path / "params.yaml", ["preprocess.task_channels={cuboid_placement: [gx, gy, change]}"])
+    params = load_project_params(tmp_path / "params.yaml", ["tasks.cuboid_placement.preprocess.channels=[gx, gy, change]"])
     with pytest.raises(ConfigError, match="'change' needs a frame from before the release, and cuboid_placement renders none"):
         preprocess(StageContext("preprocess", params, tmp_path, "cuboid_placement"))
 
@@ -184,7 +184,7 @@ def test_container_distance_channel_in_preprocess_and_predict(ycb_root, tmp_path
     file (predict) agree, and it tells the ground outside from the container's inside."""
     task = "clutter_placement"
     channels = ["gx", "gy", "magnitude", "change", "container_distance"]
-    params = load_project_params(ycb_root / "params.yaml", [f"preprocess.task_channels={{{task}: [{', '.join(channels)}]}}"])
+    params = load_project_params(ycb_root / "params.yaml", [f"tasks.{task}.preprocess.channels=[{', '.join(channels)}]"])
     out = tmp_path / "preprocessed"
     preprocess_from(StageContext("preprocess", params, ycb_root, task), ycb_root / "datasets" / task / "depth", out)
     data = PreprocessedDataset(out, target="pixels")

@@ -140,7 +140,7 @@ def test_preprocess_writes_network_inputs_and_targets(rendered):
 
 def test_raw_depth_channel_for_the_variant(rendered, tmp_path):
     root = copy_of(rendered, tmp_path / "root")
-    result = summary(root, "preprocess", f"preprocess.task_channels={{{TASK}: [gx, gy, magnitude, depth]}}",
+    result = summary(root, "preprocess", f"tasks.{TASK}.preprocess.channels=[gx, gy, magnitude, depth]",
                      "preprocess.bitmap.bit_depth=12")
     assert result["images"] == EPISODES and "4 x 128 x 128 float32 (gx,gy,magnitude,depth)" in result["input"]
     row = pq.read_table(root / "datasets" / TASK / "preprocessed" / "shard-00000.parquet").to_pylist()[0]
@@ -151,7 +151,7 @@ def test_raw_depth_channel_for_the_variant(rendered, tmp_path):
 
 def test_a_task_can_have_a_crop_of_its_own(rendered, tmp_path):
     wide = copy_of(rendered, tmp_path / "wide")
-    result = summary(wide, "preprocess", f"preprocess.task_bitmap={{{TASK}: {{crop_margin: 0.5, output_px: [64, 64]}}}}")
+    result = summary(wide, "preprocess", f"tasks.{TASK}.preprocess.bitmap={{crop_margin: 0.5, output_px: [64, 64]}}")
     assert "3 x 64 x 64 float32" in result["input"]
     default = copy_of(rendered, tmp_path / "default")
     summary(default, "preprocess")
@@ -190,9 +190,10 @@ def test_a_frame_that_sees_nothing_is_flagged_not_written_empty(rendered, tmp_pa
 
 
 def test_a_camera_inside_an_object_is_flagged(episodes):
-    from stages.imaging.render import render_frame
+    from stages.imaging.render import TaskCamera, render_frame
 
     params = load_project_params(episodes / "params.yaml")
+    camera = TaskCamera.of(params.render, params.tasks.cuboid_placement.render, TASK)
     row = pq.read_table(episodes / "datasets" / TASK / "episodes" / "episodes.parquet").to_pylist()[0]
     objects = [o for o in pq.read_table(episodes / "datasets" / TASK / "episodes" / "objects.parquet").to_pylist()
                if o["episode"] == row["episode"]]
@@ -201,8 +202,8 @@ def test_a_camera_inside_an_object_is_flagged(episodes):
     view = params.render.viewpoint.model_copy(update={"distance_m": (drop, drop), "elevation_deg": (-90.0, -90.0),
                                                       "target_jitter_m": 0.0})
     render = params.render.model_copy(update={"viewpoint": view})
-    frame, image = render_frame(TASK, row, tuple(objects), params.simulate.physics, render,
-                                render.plane_params(TASK), params.simulate.seed)
+    camera = TaskCamera.of(render, params.tasks.cuboid_placement.render, TASK)
+    frame, image = render_frame(TASK, row, tuple(objects), params.simulate.physics, render, camera, params.simulate.seed)
     assert frame["flag"] == FLAG_CAMERA_INSIDE and frame["valid_share"] == 0.0 and not image.depth_mm.any()
 
 
@@ -240,14 +241,15 @@ def test_two_dask_workers_give_the_same_dataset(rendered, episodes, tmp_path):
 
 
 def test_render_seed_gives_other_views_and_noise_of_the_same_scene(episodes):
-    from stages.imaging.render import render_frame
+    from stages.imaging.render import TaskCamera, render_frame
 
     params = load_project_params(episodes / "params.yaml")
+    camera = TaskCamera.of(params.render, params.tasks.cuboid_placement.render, TASK)
     row = pq.read_table(episodes / "datasets" / TASK / "episodes" / "episodes.parquet").to_pylist()[1]
     objects = tuple(o for o in pq.read_table(episodes / "datasets" / TASK / "episodes" / "objects.parquet").to_pylist()
                     if o["episode"] == row["episode"])
     frames = [render_frame(TASK, row, objects, params.simulate.physics, params.render.model_copy(update={"seed": s}),
-                           params.render.plane_params(TASK), params.simulate.seed)[0] for s in (0, 0, 1)]
+                           camera, params.simulate.seed)[0] for s in (0, 0, 1)]
     assert frames[0] == frames[1]  # deterministic
     assert frames[2]["distance_m"] != frames[0]["distance_m"] and frames[2]["depth_mm"] != frames[0]["depth_mm"]
     assert frames[2]["flag"] == FLAG_OK
@@ -255,24 +257,26 @@ def test_render_seed_gives_other_views_and_noise_of_the_same_scene(episodes):
 
 def test_a_task_can_have_a_viewpoint_of_its_own(episodes, tmp_path):
     root = copy_of(episodes, tmp_path / "root")
-    override = f"render.task_viewpoint={{{TASK}: {{distance_m: [0.8, 0.9], elevation_deg: [80.0, 85.0]}}}}"
+    override = f"tasks.{TASK}.render.viewpoint={{distance_m: [0.8, 0.9], elevation_deg: [80.0, 85.0]}}"
     params = load_project_params(root / "params.yaml", [override])
-    assert params.render.viewpoint_of(TASK).distance_m == (0.8, 0.9)
-    assert params.render.viewpoint_of(TASK).azimuth_deg == params.render.viewpoint.azimuth_deg  # the rest: viewpoint's
-    assert params.render.viewpoint_of("stacking") == params.render.viewpoint
+    own = params.tasks.cuboid_placement.render.viewpoint_within(params.render.viewpoint, TASK)
+    assert own.distance_m == (0.8, 0.9)
+    assert own.azimuth_deg == params.render.viewpoint.azimuth_deg  # the rest: render.viewpoint's
+    assert params.tasks.stacking.render.viewpoint_within(params.render.viewpoint, "stacking") == params.render.viewpoint
     summary(root, "render", override)
     for row in frames(root):
         assert 0.8 <= row["distance_m"] <= 0.9 and 80.0 <= row["elevation_deg"] <= 85.0
 
 
 @pytest.mark.parametrize(("override", "expected"), [
-    ("{cuboid_placement: {distance_m: [1.2, 0.9]}}", "cuboid_placement: distance_m: Value error, min 1.2 is above max 0.9"),
-    ("{cuboid_placement: {distanse_m: [1.0, 1.2]}}", "cuboid_placement: distanse_m: Extra inputs are not permitted"),
-    ("{cuboid_placment: {distance_m: [1.0, 1.2]}}", "task_viewpoint: unknown task 'cuboid_placment'. Did you mean"),
+    ("cuboid_placement.render.viewpoint={distance_m: [1.2, 0.9]}",
+     "tasks.cuboid_placement.render.viewpoint = {'distance_m': [1.2, 0.9]}: distance_m: Value error, min 1.2 is above max 0.9"),
+    ("cuboid_placement.render.viewpoint={distanse_m: [1.0, 1.2]}", "distanse_m: Extra inputs are not permitted"),
+    ("cuboid_placement.render.viewpont={distance_m: [1.0, 1.2]}", "render.viewpont: unknown key. Did you mean 'viewpoint'?"),
 ])
 def test_a_bad_task_viewpoint_fails_before_any_work(episodes, tmp_path, capsys, override, expected):
     root = copy_of(episodes, tmp_path / "root")
-    assert run(root, "render", "--set", f"render.task_viewpoint={override}") == 2
+    assert run(root, "render", "--set", f"tasks.{override}") == 2
     err = capsys.readouterr().err
-    assert "render" in err and expected in err
+    assert expected in err
     assert not (root / "datasets" / TASK / "depth").exists()

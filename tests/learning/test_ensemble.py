@@ -58,8 +58,8 @@ def test_an_ensemble_averages_its_members_probabilities_on_their_own_channels(tm
     assert "needs --variant NAME, an ensemble of train.ensembles (defined: both)" in capsys.readouterr().err
     assert outcome("run", "train", "--task", TASK, "--variant", "both", *settings) != 0
     assert "'both' is an ensemble: outcome run ensemble" in capsys.readouterr().err
-    assert outcome("run", "train", "--task", TASK, *settings, "--set", f"train.models.{TASK}=ensemble") != 0
-    assert f"train.models.{TASK} = 'ensemble': that model is assembled" in capsys.readouterr().err
+    assert outcome("run", "train", "--task", TASK, *settings, "--set", f"tasks.{TASK}.train.model=ensemble") != 0
+    assert f"tasks.{TASK}.train.model = 'ensemble': that model is assembled" in capsys.readouterr().err
 
 
 def test_an_ensemble_of_a_missing_member_says_which_to_train(tmp_path, outcome, capsys):

@@ -55,7 +55,7 @@ def test_targets_are_standardised_on_the_training_images_and_clipped():
 def test_bad_targets_name_the_key_and_what_exists():
     episodes = np.arange(4)
     table = _features(episodes, np.zeros(4))
-    with pytest.raises(ConfigError, match=r"train.aux_features: \['nope'\] are not numeric features of f.parquet \(have: rel_x"):
+    with pytest.raises(ConfigError, match=r"aux_features: \['nope'\] are not numeric features of f.parquet \(have: rel_x"):
         auxiliary_targets(table, episodes, ("nope",), np.ones(4, bool), "f.parquet")
     with pytest.raises(ConfigError, match="'placement'"):
         auxiliary_targets(table, episodes, ("placement",), np.ones(4, bool), "f.parquet")
@@ -111,9 +111,9 @@ def test_train_stage_regresses_the_named_features(tmp_path, outcome, capsys):
     synthetic_preprocessed(tmp_path / "datasets" / TASK / "preprocessed", 120)
     common = ["--root", tmp_path, "--set", "train.epochs=2", "--set", "train.validation_share=0.2",
               "--set", "train.threads=1", "--set", "train.batch_size=32"]
-    aux = ["--set", f"train.aux_features={{{TASK}: [rel_z]}}"]
+    aux = ["--set", f"tasks.{TASK}.train.aux_features=[rel_z]"]
     assert outcome("run", "train", "--task", TASK, *common, *aux) != 0
-    assert f"datasets/{TASK}/features.parquet: missing; train.aux_features.{TASK} needs" in capsys.readouterr().err
+    assert f"datasets/{TASK}/features.parquet: missing; tasks.{TASK}.train.aux_features needs" in capsys.readouterr().err
     episodes = np.arange(120)
     write_parquet(tmp_path / "datasets" / TASK / "features.parquet", _features(episodes, episodes % 3 / 2.0),
                   TASKS.get(TASK).features_schema, Provenance("", 0, "features", "test"))

@@ -171,7 +171,7 @@ def test_a_model_variant_trains_on_its_channels_into_a_folder_of_its_own(tmp_pat
 def test_a_channel_the_preprocessed_inputs_lack_is_named(tmp_path):
     folder = tmp_path / "preprocessed"
     synthetic_preprocessed(folder, 6)
-    with pytest.raises(SchemaError, match="hold channels gx,gy,magnitude, not depth; add them to preprocess.task_channels"):
+    with pytest.raises(SchemaError, match="hold channels gx,gy,magnitude, not depth; add them to tasks.<task>.preprocess.channels"):
         PreprocessedDataset(folder, target="image", channels=("gx", "gy", "depth"))
     picked = PreprocessedDataset(folder, target="image", channels=("magnitude", "gx"))
     every = PreprocessedDataset(folder, target="image")

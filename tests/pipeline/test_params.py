@@ -6,7 +6,7 @@ import pytest
 import yaml
 
 from pipeline.errors import ConfigError
-from pipeline.params import apply_overrides, params_hash, parse_override
+from pipeline.params import ParamsView, UndeclaredParamError, apply_overrides, params_hash, parse_override
 from stages.catalogue import load_project_params, project_params_model
 
 
@@ -88,3 +88,23 @@ def test_params_file_that_is_not_yaml(tmp_path, outcome, capsys):
 def test_every_default_validates():
     model = project_params_model()
     assert yaml.safe_dump(model().model_dump(mode="json"))
+
+
+def test_a_params_view_gives_the_declared_keys_and_refuses_the_rest(repo):
+    params = load_project_params(repo / "params.yaml")
+    view = ParamsView(params, ("render", "simulate.seed", "tasks.stacking.train", "train.variants.stacking_resnet"),
+                      owner="stage 'x'")
+    assert view.render is params.render and view.simulate.seed == params.simulate.seed
+    assert view.tasks.stacking.train is params.tasks.stacking.train
+    assert view.train.variants["stacking_resnet"] is params.train.variants["stacking_resnet"]
+    assert "stacking_resnet" in view.train.variants
+    for read in (lambda: view.simulate.physics, lambda: view.preprocess, lambda: view.tasks.stacking.episodes,
+                 lambda: view.train.epochs, lambda: view.train.variants["stacking_raw_depth"],
+                 lambda: "stacking_raw_depth" in view.train.variants):
+        with pytest.raises(UndeclaredParamError, match="stage 'x' read params key"):
+            read()
+    dumped = view.model_dump()
+    assert dumped["simulate"] == {"seed": params.simulate.seed} and set(dumped) == {"render", "simulate", "tasks", "train"}
+    assert dumped["tasks"] == {"stacking": {"train": params.tasks.stacking.train.model_dump(mode="json")}}
+    # what a stage records of the keys it read is what it was given
+    assert params_hash(view.simulate) == params_hash({"seed": params.simulate.seed})

@@ -10,7 +10,12 @@ import pytest
 from pipeline.errors import InputError
 from stages.stiction.directions import fibonacci_sphere, uniform_circle
 from stages.stiction.manifold import (
-    GRAVITY, ContactForce, StictionProblem, holds_at_rest, stiction_distance, stiction_distance_wrench,
+    GRAVITY,
+    ContactForce,
+    StictionProblem,
+    holds_at_rest,
+    stiction_distance,
+    stiction_distance_wrench,
     stiction_distances,
 )
 

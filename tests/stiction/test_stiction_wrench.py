@@ -8,7 +8,14 @@ from scipy.spatial.transform import Rotation
 
 from pipeline.errors import InputError
 from stages.stiction.wrench import (
-    adjoint, adjoint_inverse, invert_transform, make_transform, skew, transform_wrenches, validate_transform, wrench,
+    adjoint,
+    adjoint_inverse,
+    invert_transform,
+    make_transform,
+    skew,
+    transform_wrenches,
+    validate_transform,
+    wrench,
 )
 
 

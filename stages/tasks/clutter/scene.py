@@ -10,10 +10,11 @@ from dataclasses import dataclass
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
-from pipeline.params import FloatRange, IntRange, Section
+from pipeline.params import FloatRange, IntRange
 from stages.tasks import ycb
 from stages.tasks.container import Container, NominalContainer, sample_container
 from stages.tasks.physics import SLEEP_TOLERANCE_DOC
+from stages.tasks.settings import PlacementTaskParams, PreprocessSettings, RenderSettings, TrainSettings
 
 # The default clutter: the boxes, cans, bowl and mug of the set, less the two flat boxes
 # (008_pudding_box, 009_gelatin_box: 3-4 cm thick), which build little height in the bin
@@ -33,8 +34,13 @@ def _folder_name(name: str) -> str:
     return name
 
 
-class ClutterPlacementParams(Section):
-    """``tasks.clutter_placement`` in ``params.yaml`` (metres, radians)."""
+class ClutterPlacementParams(PlacementTaskParams):
+    """``tasks.clutter_placement`` in ``params.yaml`` (metres, radians).
+
+    The smaller bin is seen closer and from above, into it past the clutter; its images
+    and model add the height ``change`` since the frame before the release and the
+    ``container_distance`` to the bin's inner box.
+    """
 
     episodes: int = Field(5_000, ge=1, le=10_000_000, description="episodes to simulate")
     assets_dir: str = Field(ycb.DEFAULT_ASSETS_DIR, min_length=1, description=ycb.ASSETS_DIR_DOC)
@@ -58,6 +64,9 @@ class ClutterPlacementParams(Section):
     # On by default: settled clutter costs nothing while the bottle falls (stages.tasks.physics,
     # "island sleeping"). 0.01 m/s is half the rest speed; 0 gives the dataset of earlier runs.
     sleep_tolerance_m_s: float = Field(0.01, ge=0.0, le=0.1, description=SLEEP_TOLERANCE_DOC)
+    render: RenderSettings = RenderSettings(viewpoint={"distance_m": (0.7, 1.0), "elevation_deg": (60.0, 88.0)})
+    preprocess: PreprocessSettings = PreprocessSettings(channels=("gx", "gy", "magnitude", "change", "container_distance"))
+    train: TrainSettings = TrainSettings(model="cnn_small", channels=("gx", "gy", "magnitude", "change", "container_distance"), epochs=30)
 
     @field_validator("clutter_assets")
     @classmethod

@@ -25,19 +25,24 @@ import mujoco
 import numpy as np
 from pydantic import Field
 
-from pipeline.params import FloatRange, IntRange, Section
+from pipeline.params import FloatRange, IntRange
 from schemas.features import CLUSTER_FEATURES, FEATURE_WORDS, FEATURES_V1
 from schemas.placement import EPISODES_V1, OBJECTS_V1, TRAJECTORY_V1
 from stages.tasks.base import GROUND_RGBA, TASKS, EpisodeResult, SceneBox, Task
 from stages.tasks.container import CONTAINER_PARTS, Container, NominalContainer, sample_container
 from stages.tasks.physics import PhysicsParams, body_contacts, pose_at_rest, settle
 from stages.tasks.placement_features import placement_features
+from stages.tasks.settings import PlacementTaskParams, RenderSettings, TrainSettings
 
 CUBOID_RGBA = (0.6, 0.6, 0.6, 1.0)
 
 
-class CuboidPlacementParams(Section):
-    """``tasks.cuboid_placement`` in ``params.yaml`` (metres, radians)."""
+class CuboidPlacementParams(PlacementTaskParams):
+    """``tasks.cuboid_placement`` in ``params.yaml`` (metres, radians).
+
+    Its images lose the ground plane (SPEC A5); its own model is the segmenter, which learns
+    the mode of every cuboid's pixels (``cuboid_placement_single``: a classifier).
+    """
 
     episodes: int = Field(10_000, ge=1, le=10_000_000, description="episodes to simulate")
     nominal_container: NominalContainer = NominalContainer()
@@ -48,6 +53,8 @@ class CuboidPlacementParams(Section):
     drop_offset_widths: float = Field(2.0, ge=0.0, le=100.0, description="offset ~ U[-k W, k W]^2 with this k")
     orientation_rad: FloatRange(-2 * math.pi, 2 * math.pi) = (0.0, math.pi)
     release_clearance_m: float = Field(0.05, ge=0.0, le=10.0, description="bounding sphere gap above the rim")
+    render: RenderSettings = RenderSettings(plane_removal=True)
+    train: TrainSettings = TrainSettings(model="unet_small", epochs=6)
 
 
 def _model_xml(container: Container, sizes: np.ndarray, physics: PhysicsParams) -> str:
@@ -231,4 +238,6 @@ def _make_cuboid_task(name: str, doc: str, **defaults) -> Task:
 
 
 TASKS.add("cuboid_placement", _make_cuboid_task("cuboid_placement", "1 to 5 cuboids dropped towards a container (SPEC A1)"))
-TASKS.add("cuboid_placement_single", _make_cuboid_task("cuboid_placement_single", "one cuboid dropped towards a container", n_objects=(1, 1)))
+TASKS.add("cuboid_placement_single", _make_cuboid_task(
+    "cuboid_placement_single", "one cuboid dropped towards a container", episodes=5000, n_objects=(1, 1),
+    train={"model": "cnn_small", "epochs": 6}))

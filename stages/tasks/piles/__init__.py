@@ -1,1 +1,3 @@
 """Piles of heavy objects (SPEC B): dropped one by one into a loose pile."""
+
+from stages.tasks.piles import task  # noqa: F401 - registers piles

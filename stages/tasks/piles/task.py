@@ -37,7 +37,7 @@ from pydantic import Field, field_validator
 from pipeline.errors import ConfigError
 from pipeline.params import FloatRange, IntRange
 from schemas.piles import PILE_EPISODES_V1, PILE_OBJECTS_V1, PILE_TRAJECTORY_V1, SHAPES
-from stages.tasks.base import GROUND_RGBA, TASKS, EpisodeResult, SceneBox, Task
+from stages.tasks.base import GROUND_RGBA, TASKS, EpisodeResult, SceneBox, Task, TaskParams
 from stages.tasks.physics import FINAL_POSE_COLUMNS, PhysicsParams, pose_at_rest, settle
 from stages.tasks.piles.contacts import object_contact_summary
 from stages.tasks.piles.shapes import PileObject, ShapeParams, object_from_row, sample_object
@@ -46,7 +46,7 @@ OBJECT_RGBA = (0.62, 0.62, 0.62, 1.0)
 IMPRATIO = 10.0
 
 
-class PilesParams(ShapeParams):
+class PilesParams(ShapeParams, TaskParams):
     """``tasks.piles`` in ``params.yaml`` (metres, kilograms)."""
 
     episodes: int = Field(200, ge=1, le=10_000_000, description="piles to simulate")

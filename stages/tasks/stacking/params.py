@@ -6,8 +6,9 @@ import math
 
 from pydantic import Field, field_validator
 
-from pipeline.params import FloatRange, IntRange, Section
+from pipeline.params import FloatRange, IntRange
 from stages.tasks.physics import SLEEP_TOLERANCE_DOC
+from stages.tasks.settings import PlacementTaskParams, PreprocessSettings, TrainSettings
 from stages.tasks.ycb import ASSETS_DIR_DOC, DEFAULT_ASSETS_DIR
 
 # MuJoCo's default contact impedance (0.9, 0.95) softens a contact the lighter its bodies
@@ -25,8 +26,12 @@ BOX_TYPES = (
 )
 
 
-class StackingParams(Section):
-    """``tasks.stacking`` in ``params.yaml`` (metres, radians, seconds)."""
+class StackingParams(PlacementTaskParams):
+    """``tasks.stacking`` in ``params.yaml`` (metres, radians, seconds).
+
+    Its images also hold the raw bitmap (``depth``, for SPEC A6's raw-depth variant) and the
+    height ``change`` since the frame before the release, which its own model reads.
+    """
 
     episodes: int = Field(5_000, ge=1, le=10_000_000, description="episodes to simulate")
     assets_dir: str = Field(DEFAULT_ASSETS_DIR, min_length=1, description=ASSETS_DIR_DOC)
@@ -60,6 +65,8 @@ class StackingParams(Section):
     )
     # Off by default, as for clutter_placement (stages.tasks.physics, "island sleeping").
     sleep_tolerance_m_s: float = Field(0.0, ge=0.0, le=0.1, description=SLEEP_TOLERANCE_DOC)
+    preprocess: PreprocessSettings = PreprocessSettings(channels=("gx", "gy", "magnitude", "depth", "change"))
+    train: TrainSettings = TrainSettings(model="cnn_small", channels=("gx", "gy", "magnitude", "change"), epochs=20)
 
     @field_validator("stack_box_types", "placed_box_types")
     @classmethod

@@ -88,13 +88,16 @@ def closure_files(root: Path, module: str) -> set[Path]:
     return {module_file(root, name).relative_to(root) for name in closure(root, module)}
 
 
-def covering(root: Path, files: set[Path]) -> list[str]:
-    """The fewest files and folders (relative to ``root``, sorted) that cover exactly ``files``.
+def covering(root: Path, files: set[Path], whole: tuple[str, ...] = ()) -> list[str]:
+    """The fewest files and folders (relative to ``root``, sorted) that cover exactly ``files``,
+    and the folders of ``whole`` that hold any of them.
 
     A folder stands for its files when every ``.py`` file in it and below it is in ``files``.
     """
     root = Path(root).resolve()
     files = {Path(f) for f in files}
+    chosen_whole = {Path(w) for w in whole if any(Path(w) in f.parents for f in files)}
+    files = {f for f in files if not any(w in f.parents for w in chosen_whole)}
 
     def complete(folder: Path) -> bool:
         sources = [p.relative_to(root) for p in (root / folder).rglob("*.py")]
@@ -109,4 +112,4 @@ def covering(root: Path, files: set[Path]) -> list[str]:
             if complete(parent):
                 best = parent
         chosen.add(best)
-    return sorted(str(p) for p in chosen)
+    return sorted(str(p) for p in chosen | chosen_whole)
