@@ -144,7 +144,7 @@ tasks:
       epochs: 20
       aux_features: []
   piles:                     # SPEC B / thesis ch. 5: heavy objects dropped one by one into a loose pile
-    episodes: 200            # piles (stiction benchmark: all labelled, pull tests included, in < 5 min on 2 cores)
+    episodes: 200            # piles
     n_objects: [3, 8]        # n ~ U{3..8}
     shapes: [box, beam, cylinder, pipe, crate]   # each object's shape ~ U(shapes)
     mass_kg: [1.0, 30.0]     # log m ~ U(log 1, log 30) kg, then clipped to keep the density in range
@@ -327,7 +327,7 @@ stiction:                    # SPEC B: extraction vector of every pile object, c
     offset: 0.5
     optimize: false
     refine: local            # closest point: sample rays, then two rings about the best (nelder-mead | none)
-  grasp:                     # W_g^c at the top grasp (stages/piles/stiction.py: top_grasp)
+  grasp:                     # W_g^c at the top grasp (stages/piles/object_labels.py: top_grasp)
     max_force_n: 150.0
     max_torque_nm: 15.0
   pull:                      # ground truth (stages/tasks/piles/pull.py)

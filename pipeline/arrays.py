@@ -1,8 +1,8 @@
 """Numpy views of Arrow binary columns whose every value is one fixed-size array (the images
 of the depth and preprocessed tables), read straight from Arrow's value buffers.
 
-Going through ``value.as_py()`` instead makes a Python ``bytes`` object per image: about
-17 s for clutter's 1.6 GB of network inputs, against 4 s to read the Parquet files.
+Going through ``value.as_py()`` instead makes a Python ``bytes`` object per image, which
+costs several times the read itself (docs/performance.md, "Measured choices").
 """
 
 from __future__ import annotations

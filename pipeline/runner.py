@@ -111,7 +111,7 @@ def local_cluster(n_workers: int, dashboard_address: str | None = None) -> Itera
     from distributed import LocalCluster
 
     # dask's statistical profiler samples every worker's stack each 10 ms, which costs
-    # about a tenth of a render frame's CPU; the factory never reads those profiles.
+    # a noticeable share of a render frame's CPU (docs/performance.md); the factory never reads those profiles.
     with dask.config.set({"distributed.worker.profile.enabled": False}), LocalCluster(
         n_workers=n_workers, threads_per_worker=1, processes=True,
         dashboard_address=dashboard_address, silence_logs=logging.ERROR,

@@ -32,7 +32,8 @@ def write_params(root: Path, **task_overrides) -> Path:
     # costs more than training these few images (train.compile has tests of its own).
     params["train"].update({"epochs": 2, "compile": False, "threads": 1, "validation_share": 0.25})
     for block in params["tasks"].values():
-        block.get("train", {}).pop("epochs", None)  # every task's models: train.epochs
+        if "train" in block:
+            block["train"]["epochs"] = None  # every task's models: train.epochs
     for variant in params["train"]["variants"].values():
         variant.pop("epochs", None)
     params["evaluate"]["timing_runs"] = 5

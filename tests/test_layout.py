@@ -179,15 +179,35 @@ def test_outcome_list_names_each_stage_task_and_model_with_its_module(outcome, c
         assert MODELS.get(name).builder.__module__ in text
 
 
+def _layout_paths(block: str) -> set[str]:
+    """The paths a layout block names: ``top/`` entries, ``  sub/`` entries under the last top one,
+    and the ``name/`` folders an entry's text lists (under that entry)."""
+    named: set[str] = set()
+    top = entry = ""
+    for line in block.splitlines():
+        if not line.strip():
+            continue
+        first = line.split()[0]
+        indent = len(line) - len(line.lstrip())
+        if indent == 0:
+            top = entry = first.rstrip("/")
+            named.update(p.rstrip("/") for p in line.split("  ")[0].split())  # "datasets/ models/ reports/"
+        elif indent <= 2 and first.endswith("/"):
+            entry = f"{top}/{first.rstrip('/')}"
+            named.add(entry)
+        rest = line.split(None, 1)[1] if indent <= 2 and first.endswith("/") and len(line.split()) > 1 else line
+        named.update(f"{entry}/{folder}" for folder in re.findall(r"(?<![\w/.])(\w+)/(?=[,\s]|$)", rest)
+                     if entry.startswith("stages/"))
+    return named
+
+
 def test_the_readme_layout_is_the_tree():
     """Every path the README's layout section names exists, and every package of the project is named."""
     readme = (REPO / "README.md").read_text()
     section = readme.split("## Layout", 1)[1].split("\n## ", 1)[0]
-    block = section.split("```", 2)[1]
-    named = {line.split()[0].rstrip("/") for line in block.splitlines() if line.strip() and not line.startswith(" ")}
-    named |= {m for line in block.splitlines() for m in re.findall(r"\b((?:stages|cli|pipeline|schemas)/[\w/]+)", line)}
+    named = _layout_paths(section.split("```", 2)[1])
     for path in named - {"datasets", "models", "reports"}:  # what the pipeline and the report write
         assert (REPO / path).exists(), f"README layout names {path}, which is not in the tree"
     packages = {str(p.parent.relative_to(REPO)) for top in PROJECT_PACKAGES for p in (REPO / top).rglob("__init__.py")}
-    unnamed = sorted(p for p in packages if p not in named and p.count("/") <= 2)
+    unnamed = sorted(p for p in packages if p not in named)
     assert not unnamed, f"packages the README layout does not name: {unnamed}"

@@ -17,8 +17,8 @@ Definitions chosen here (the thesis shows curves, not numbers):
   the policy's mean increment, averaged over the trailing ``window`` steps, is at most
   the same average of ``stick - share * (stick - oracle)`` (so it is at least
   ``window - 1``). It needs no policy internals, and PIU's optimism (it keeps re-trying
-  ``P``, recovering about 43 % of the gap when ``P`` slips) does not stop it from
-  counting as adapted. The window and ``min_gap`` keep run-average noise and UCB1's
+  ``P``, recovering part of the gap when ``P`` slips) does not stop it from counting as
+  adapted. The window and ``min_gap`` keep run-average noise and UCB1's
   synchronised exploration bursts from passing for adaptation.
 """
 

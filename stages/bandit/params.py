@@ -152,8 +152,8 @@ class ExcavationParams(_Study):
     (jump 18.9, scale 0.056) PIU-ED's rate after the break is only 1.058 alpha, so the
     PIU / PIU-ED split needs raking's crust cost within about 1.285-1.33 kJ/cm^3 given
     the other defaults (1.31 is near the middle). Hence deterministic defaults, like the
-    thesis's single run: ``noise_cv`` 0.01 keeps the thesis sequences in about 95 % of
-    runs, 0.05 in about 62 %; ``signal_noise`` 1 (RGB) drops PIU-ED's to about 67 %.
+    thesis's single run: a little cost or signal noise already breaks the thesis's
+    sequences in a share of the runs (the shares: docs/performance.md, "Measured choices").
     """
 
     steps: int = Field(8, ge=1, le=10_000)

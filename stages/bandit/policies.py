@@ -6,7 +6,7 @@ policy keeps action values ``Q`` for ``B`` runs, starts from ``Q_i(0) = -lambda 
 without initial plays, and exploits by playing the cheapest-nominal action among the
 minimisers of its index (the active set ``I(t)``). Arrays are action-major, ``(A, B)``:
 reductions over the few actions are then a handful of fast vector operations (a
-reduction along a short contiguous axis is ~30 times slower in numpy).
+reduction along a short contiguous axis is much slower in numpy).
 
 - ``epsilon_greedy`` (eqs. 3.10-3.12): ``Q_i`` = mean ``Delta`` over plays of ``i``
   minus ``lambda 1{i = P}``; with probability ``epsilon`` a uniformly random action.

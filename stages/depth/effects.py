@@ -39,9 +39,9 @@ def _normal_table() -> np.ndarray:
 def standard_normal(shape: tuple[int, ...], rng: np.random.Generator) -> np.ndarray:
     """float32 N(0, 1) samples drawn by inverse-CDF table lookup.
 
-    Exact quantiles of the normal distribution, truncated at +-4.3 sigma; about three
-    times faster than ``Generator.standard_normal`` for image-sized float32 draws,
-    which dominated the frame time.
+    Exact quantiles of the normal distribution, truncated at +-4.3 sigma; faster than
+    ``Generator.standard_normal`` for image-sized float32 draws, which dominated the frame
+    time (docs/performance.md, "Measured choices").
     """
     return _normal_table().take(rng.integers(0, 65536, size=shape, dtype=np.uint16))
 

@@ -60,7 +60,7 @@ def _white_sigma_px(z: np.ndarray, params: KinectParams) -> np.ndarray:
     """Per-pixel white disparity noise: Nguyen's total minus regional and quantisation.
 
     In place on two float32 images, in the operation order of :func:`nguyen_sigma_z`
-    (the same bits, in 40 % of the time of fresh temporaries per step).
+    (the same bits as fresh temporaries per step, in less time).
     """
     total = z - params.sigma_z_ref_m
     np.square(total, out=total)

@@ -12,8 +12,8 @@ class KinectParams(ParamsModel):
 
     Geometry and quantisation: ``baseline_m`` = 0.075 m and ``disparity_focal_px`` =
     580 px (Khoshelham & Elberink 2012); ``subpixel_step_px`` = 1/8 px (Konolige &
-    Mihelich). The depth step is ``z^2 step / (f_d b)`` = 2.87e-3 z^2 m, as measured on
-    real frames (shared/real-depth: about 2.7-2.85e-3 z^2). ``f_d`` is the IR camera's
+    Mihelich). The depth step is ``z^2 step / (f_d b)`` = 2.87e-3 z^2 m (the real frames of
+    shared/real-depth against it: docs/performance.md, "Measured choices"). ``f_d`` is the IR camera's
     focal length, kept apart from the output intrinsics because registering depth to
     another camera does not change its values.
 

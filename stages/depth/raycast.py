@@ -20,8 +20,8 @@ is interpolated bilinearly, which is exact. Every pixel of every other cell (sil
 creases, mesh triangles smaller than a cell, the last rows and columns) is cast. The
 images are exact except where a feature narrower than s pixels slips between the four
 corner samples of a cell; at the default s = 3 that is a feature under 3 px (8 mm at
-1.6 m), below the Kinect's own resolution (its matching window is about 9 px). On the
-cuboid and the YCB clutter scenes about 12 % of the rays are cast.
+1.6 m), below the Kinect's own resolution (its matching window is about 9 px), and only a
+small share of the rays is cast (docs/performance.md, "Measured choices").
 The test suite compares s = 2 and 3 with s = 1 (every ray cast), and the two casters.
 
 Instance mask (uint8, :mod:`schemas.depth`): 0 nothing hit, 1 ground (geom ``ground``),

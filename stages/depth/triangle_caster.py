@@ -2,9 +2,9 @@
 
 Open3D's ``RaycastingScene`` wraps Intel Embree, a bounding-volume hierarchy over the
 triangles with SIMD ray packets. On the YCB clutter scenes (28 mesh geoms, 5,600
-triangles) it casts a frame's rays in less than half the time ``mujoco.mj_multiRay``
-takes (57 against 130 ms on one core of a 2.0 GHz Xeon), which tests every geom's
-bounding sphere per ray before walking a mesh's own tree.
+triangles) it casts a frame's rays faster than ``mujoco.mj_multiRay``, which tests every
+geom's bounding sphere per ray before walking a mesh's own tree (the times:
+docs/performance.md, "Ray casting").
 
 A box is exactly its 12 triangles and a MuJoCo mesh geom *is* its triangles (``mj_ray``
 intersects the faces of ``model.mesh_face``, not the convex hull the collisions use), so

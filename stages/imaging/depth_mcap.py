@@ -59,10 +59,10 @@ def worker_setup() -> None:
     - One OpenCV thread: the runner starts one worker process per core.
     - glibc malloc thresholds: dask's nanny sets ``MALLOC_TRIM_THRESHOLD_=65536`` in its
       workers, which also freezes glibc's mmap threshold at 128 KiB, so every
-      image-sized temporary array (0.3-1.2 MB) is mmap-ed, page-faulted in and unmapped:
-      measured here, 14 times the page faults and 40 ms of system time per frame,
-      doubling the frame time. Serving such arrays from the heap (and trimming it only
-      above 256 MiB) restores the speed of a plain process.
+      image-sized temporary array (0.3-1.2 MB) is mmap-ed, page-faulted in and unmapped,
+      which slowed a frame a lot (docs/performance.md, "Measured choices"). Serving such
+      arrays from the heap (and trimming it only above 256 MiB) restores the speed of a
+      plain process.
     """
     cv2.setNumThreads(1)
     if sys.platform.startswith("linux"):
@@ -183,8 +183,7 @@ def parquet_bytes(table: pa.Table, schema: TableSchema, provenance: Provenance) 
     The same layout and stamp as :func:`pipeline.artefacts.write_parquet`, with one
     difference: binary (image) columns are not dictionary-encoded. Every image is
     distinct, and Arrow's attempt to dictionary-encode them, then its fallback, made a
-    frame 3-7 times slower to read (3-6 ms instead of 0.8 ms for 640x480) and slower
-    to write. Write the bytes with :func:`pipeline.mcap_io.write_bytes_atomic`.
+    frame several times slower to read and slower to write (docs/performance.md). Write the bytes with :func:`pipeline.mcap_io.write_bytes_atomic`.
 
     Raises:
         SchemaError: The table's columns are not the schema's.

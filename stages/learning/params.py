@@ -58,7 +58,7 @@ class TrainParams(Section):
                                              "validation (stages/models/trainer.py: recalibrate_batch_norm)")
     channels_last: bool | Literal["auto"] = Field(
         "auto", description="train in NHWC memory layout, the same arithmetic: auto = the models registered as faster "
-                            "so (unet_small: 25 % more images/s on 2 cores), in fp32 on a CPU (slower under bf16)")
+                            "so, in fp32 on a CPU")
     aux_weight: float = Field(1.0, ge=0.0, le=100.0, description="weight of the auxiliary regression loss (tasks.<task>.train.aux_features) beside the cross-entropy")
     ensembles: dict[str, ModelEnsemble] = Field(
         {}, description="name -> trained classifiers of a task averaged into one (stages/learning/ensemble.py: models/<task>/ensembles/<name>/)")

@@ -75,9 +75,9 @@ def resolve_channels_last(setting: bool | str, model: str, precision: str, devic
     """Whether ``model`` trains with weights and batches in NHWC memory layout (``train.channels_last``).
 
     ``auto``: the models registered so (``unet_small``: oneDNN's NHWC kernels train its
-    thin layers 1.25 times faster), in fp32 on a CPU; not under bf16 autocast, where it ran
-    slower so, nor on CUDA, which was not measured. Compiled ``cnn_small`` gained 10 % so,
-    too little to change the weights of its measured defaults for. ``resnet_slim`` is NHWC
+    thin layers faster), in fp32 on a CPU; not under bf16 autocast, where it ran slower so,
+    nor on CUDA, which was not measured. Compiled ``cnn_small`` gained too little so to
+    change the weights of its defaults for (docs/performance.md, "Measured choices"). ``resnet_slim`` is NHWC
     whatever this says (:mod:`stages.models.resnet`).
     """
     if setting == "auto":

@@ -12,10 +12,8 @@ checkpoint, ``evaluate`` and ``outcome predict`` see the classifier alone.
 Only features a left-right mirror of the view leaves unchanged may be used (distances,
 heights, ``max(|x|, |y|)``), since training mirrors images (``train.flip_augment``).
 
-Measured on clutter_placement (default scale, cnn_small, seeds 0-2) with
-``centroid_above_rim_m``, ``rel_xy_max`` and ``rel_z``: validation top-1 93.5 -> 93.8 %,
-second test set 93.1 -> 93.7 %, a gain within the spread between seeds (about 1 point),
-so ``tasks.<task>.train.aux_features`` is empty by default.
+On ``clutter_placement`` the gain was within the spread between initialisations
+(docs/models.md), so ``tasks.<task>.train.aux_features`` is empty by default.
 """
 
 from __future__ import annotations

@@ -50,8 +50,7 @@ class SlimResNet(nn.Module):
         self.stages = nn.Sequential(*stages)
         self.head = nn.Sequential(nn.AdaptiveAvgPool2d(1), nn.Flatten(), nn.Linear(inplanes, num_classes))
         # Channels-last (NHWC) weights and activations: oneDNN's convolutions of these narrow
-        # residual units train 1.25x faster so on a CPU (measured with bf16 autocast, 2 cores).
-        # The small CNN and the U-Net run slower so and stay contiguous (NCHW).
+        # residual units train faster so on a CPU (docs/performance.md, "Measured choices").
         self.to(memory_format=torch.channels_last)
 
     def forward(self, x):

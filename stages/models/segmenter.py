@@ -42,7 +42,7 @@ class SmallUNet(nn.Module):
 
 
 # Its full-resolution layers are thin (8 channels at 64x64): in fp32 on a CPU, oneDNN's NHWC
-# kernels train it 1.25 times faster (2-core AVX-512 Xeon: 117 against 92 images/s).
+# kernels train it faster (train.channels_last: auto; docs/performance.md, "Measured choices").
 @register_model("segmenter", channels_last=True)
 def unet_small(num_classes: int, input_spec: InputSpec, **kwargs) -> SmallUNet:
     """Small U-Net segmenter: per-pixel class logits at the input size."""

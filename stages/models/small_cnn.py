@@ -1,4 +1,4 @@
-"""A small, fast CNN classifier for depth-gradient images (about 1 ms per 128x128 image on one core)."""
+"""A small, fast CNN classifier for depth-gradient images (its speed: docs/performance.md)."""
 
 from __future__ import annotations
 
@@ -34,8 +34,8 @@ class SmallCNN(nn.Module):
 
 
 # Its layers are thin (8 to 64 channels), so batch norm and ReLU passes weigh as much as
-# the convolutions; torch.compile fuses them: 25 % more training images/s on 2 CPU cores.
-# (resnet_slim and unet_small measured no faster compiled, unet_small slower.)
+# the convolutions, and torch.compile fuses them (train.compile: auto compiles it; resnet_slim
+# and unet_small gained nothing so; docs/performance.md, "Measured choices").
 @register_model("classifier", compiles=True)
 def cnn_small(num_classes: int, input_spec: InputSpec, **kwargs) -> SmallCNN:
     """Small fast CNN classifier (8-16-32-64 channels)."""

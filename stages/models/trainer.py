@@ -82,8 +82,8 @@ def _loss(model: nn.Module, logits: torch.Tensor, y: torch.Tensor, weights: torc
 
 def native_bf16(device: str) -> bool:
     """True when ``device`` computes bfloat16 natively (CUDA with bf16, or a CPU with AMX or
-    AVX512-BF16), where bf16 autocast trains about 1.7 times faster than fp32 (measured on
-    the registry's small models, 2 cores); elsewhere bf16 is emulated and slower.
+    AVX512-BF16), where bf16 autocast trains faster than fp32; elsewhere bf16 is emulated and
+    slower (docs/performance.md, "Measured choices").
     """
     if device.startswith("cuda"):
         return torch.cuda.is_available() and torch.cuda.is_bf16_supported()
@@ -103,13 +103,12 @@ def recalibrate_batch_norm(model: nn.Module, x: torch.Tensor, batch_size: int, d
     The running averages that batch norm keeps while training trail the weights: with a
     high (one-cycle) learning rate they can be several updates out of date, and then the
     model in eval mode predicts one class for everything while it is right in train mode
-    (seen on cuboid_placement_single: 5 % against 98 % validation accuracy). A pass over up
+    (seen on cuboid_placement_single). A pass over up
     to ``max_images`` training images (a fixed seeded sample, no augmentation) with the
     current weights and cumulative averaging ("precise BN") removes that lag.
 
-    The pass costs about as much as training on half as many images (cnn_small, 2 cores:
-    2.4 s for 2,048 images against 2.5 s to train on 1,024), so the sample is kept small:
-    512 images still average each channel over millions of pixels.
+    The pass costs about as much as training on half as many images, so the sample is kept
+    small: 512 images still average each channel over millions of pixels.
     """
     norms = [m for m in model.modules() if isinstance(m, nn.modules.batchnorm._BatchNorm)]
     if not norms or not len(x):
@@ -148,8 +147,8 @@ def fit(model: nn.Module, train: tuple[torch.Tensor, torch.Tensor], val: tuple[t
     device = config.device
     # NHWC only changes where each value sits in memory, not what is computed (the kernels
     # sum in another order); in fp32 oneDNN's NHWC kernels train unet_small's thin layers
-    # 1.25 times faster on 2 cores. Inputs stay NCHW and are converted per batch; the
-    # returned weights and model are NCHW again.
+    # faster. Inputs stay NCHW and are converted per batch; the returned weights and model
+    # are NCHW again.
     memory_format = torch.channels_last if config.channels_last else torch.contiguous_format
     model.to(device, memory_format=memory_format)
     weights = class_weights(y_train, model.num_classes, config.class_weighting)

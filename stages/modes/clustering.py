@@ -16,10 +16,8 @@ The eps candidates come from the k-distance curve (the distance of every point t
 
 Speed: the sweep asks one ball-tree radius query, at its largest eps, and runs each DBSCAN
 on the pairs within that setting's eps, with scikit-learn's own core loop. Nine separate
-DBSCAN fits spent almost all their time in their own radius queries: on the default
-cuboid dataset's 28,536 failures (8 features, 22.8 million pairs within the largest eps,
-about 370 MB) the modes stage took 40.0 s instead of 125.3 s on two cores
-(``benchmarks/modes_speed.py``).
+DBSCAN fits spend almost all their time in their own radius queries
+(``benchmarks/modes_speed.py``; docs/performance.md).
 """
 
 from __future__ import annotations
@@ -80,8 +78,8 @@ class RadiusNeighbours:
 
     @classmethod
     def within(cls, x: np.ndarray, radius: float) -> RadiusNeighbours:
-        # ball_tree answers the dense radius queries of these low-dimensional features about
-        # twice as fast as kd_tree (measured on the default cuboid dataset).
+        # ball_tree answers the dense radius queries of these low-dimensional features faster
+        # than kd_tree (docs/performance.md, "Measured choices").
         distances, neighbours = NearestNeighbors(radius=radius, algorithm="ball_tree", n_jobs=-1).fit(x).radius_neighbors(x)
         counts = np.fromiter((len(n) for n in neighbours), dtype=np.intp, count=len(x))
         return cls(len(x), np.repeat(np.arange(len(x)), counts), np.concatenate(neighbours), np.concatenate(distances))

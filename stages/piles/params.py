@@ -13,10 +13,10 @@ from stages.tasks.piles.pull import PullParams
 class GpisParams(Section):
     """``stiction.gpis``: the implicit surface fit (:meth:`stages.stiction.gpis.GPIS.fit`).
 
-    Why smoother than the fit's own defaults (0.5, 0.01): perturbed samples scatter by
-    about 15 % of their distance, some 0.3 in potential units; a surface that follows the
-    scatter puts its closest point at the luckiest draw, 10-20 % below the unperturbed
-    manifold (measured on the default piles). Noise 0.2 and length 1.2 fit the mean.
+    Why smoother than the fit's own defaults (0.5, 0.01): perturbed samples scatter about
+    the manifold, and a surface that follows the scatter puts its closest point at the
+    luckiest draw, below the unperturbed manifold. Noise 0.2 and length 1.2 fit the mean
+    (the figures: docs/performance.md, "Measured choices").
     """
 
     length_scale: float = Field(1.2, gt=0.0, le=10.0, description="RBF length, units of the median sample distance")

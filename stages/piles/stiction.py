@@ -174,8 +174,8 @@ def run(ctx: StageContext) -> dict[str, Any]:
     work = functools.partial(label_shard, piles=piles, physics=physics, params=params, task=ctx.task)
     results: dict[int, list[dict]] = {}
     shards = make_shards(len(piles), params.shard_piles)
-    # Dask's statistical profiler walks every worker's stack 100 times a second: some 15 %
-    # of this CPU-bound stage. Off for the clusters started here (an external one keeps its own).
+    # Dask's statistical profiler walks every worker's stack 100 times a second, a noticeable
+    # share of this CPU-bound stage. Off for the clusters started here (an external one keeps its own).
     with dask.config.set({"distributed.worker.profile.enabled": False}):
         for shard, rows in run_shards(work, shards, ctx.runner, f"stiction {ctx.task}", ctx.console):
             results[shard.index] = rows

@@ -214,8 +214,7 @@ class GPIS:
                 tiny value makes the GP interpolate that scatter and ring inside the surface.
             offset: distance of the +-1 points from the surface, same units.
             optimize: fit amplitude, length scale and noise (a WhiteKernel) by maximum
-                marginal likelihood; slower (about a second for a few hundred samples) but
-                steadier on strongly perturbed samples.
+                marginal likelihood; slower but steadier on strongly perturbed samples.
         """
         pts = np.asarray(points, dtype=float)
         if pts.ndim != 2 or pts.shape[1] not in (2, 3) or not np.all(np.isfinite(pts)):

@@ -1,9 +1,10 @@
 """Small dense linear programmes solved by HiGHS through ``highspy``, one solver per process.
 
-``scipy.optimize.linprog(method="highs")`` runs the same solver but spends about 1.4 ms of
-Python per call checking options and converting inputs, against about 0.3 ms of solving
-for the stiction programmes (tens of columns, a handful of rows). Thousands of them are
-solved per pile, so the stiction and perception stages call HiGHS directly.
+``scipy.optimize.linprog(method="highs")`` runs the same solver but spends several times the
+solving time of the stiction programmes (tens of columns, a handful of rows) in Python,
+checking options and converting inputs (docs/performance.md, "Measured choices").
+Thousands of them are solved per pile, so the stiction and perception stages call HiGHS
+directly.
 
 Status codes follow ``linprog``: 0 optimal, 2 infeasible, 3 unbounded, 4 anything else
 (HiGHS's "unbounded or infeasible" included).

@@ -1,8 +1,8 @@
 """Clutter scenes for ``render`` from models compiled once per process (``Task.render_scene``).
 
 :func:`stages.tasks.clutter.models.final_scene` compiles a new MuJoCo model for every
-episode, about 25 ms with the YCB meshes: a quarter of what a clutter frame costs to
-render. An episode's objects are a few of the task's assets, so :func:`render_scene`
+episode, a good share of what a clutter frame costs to render with the YCB meshes
+(docs/performance.md, "Measured choices"). An episode's objects are a few of the task's assets, so :func:`render_scene`
 compiles one :class:`~stages.tasks.clutter.models.PoolScene` per *set* of (asset,
 collision) kinds an episode holds (about 200 sets with the defaults, cached per process),
 writes the episode's bin into it at run time as ``simulate`` does, and poses the objects.

@@ -59,7 +59,7 @@ class ClutterPlacementParams(PlacementTaskParams):
     orientation_rad: FloatRange(-2 * math.pi, 2 * math.pi) = (0.0, math.pi)
     release_clearance_m: float = Field(0.02, ge=0.0, le=10.0, description="bottle bounding sphere gap above rim and clutter")
     # Box-box and box-hull contacts cost less than hull-hull ones and rest sooner on flat
-    # faces: about 15 % more episodes/s. The oriented boxes lie within 1-8 mm of the scans.
+    # faces (docs/performance.md). The oriented boxes lie within 1-8 mm of the scans.
     box_primitives: bool = Field(True, description="clutter of kind 'box' collides as its oriented bounding box")
     # On by default: settled clutter costs nothing while the bottle falls (stages.tasks.physics,
     # "island sleeping"). 0.01 m/s is half the rest speed; 0 gives the dataset of earlier runs.

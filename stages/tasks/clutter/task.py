@@ -21,10 +21,10 @@ Then the bottle is released with its bounding sphere ``release_clearance_m`` abo
 the rim and the settled clutter, and everything settles
 (:func:`stages.tasks.physics.settle`).
 
-Outcome mix of the defaults (``benchmarks/clutter_speed.py``, 1000 episodes, seed 0):
-65 % success, 23 % centroid outside the bin in XY, 12 % centroid held above the rim (on
-clutter or the rim), 1 % timeout (objects still rocking or rolling at the time limit;
-contacts have no rolling friction, as in the cuboid task).
+Outcomes: success, the centroid outside the bin in XY, the centroid held above the rim
+(on clutter or the rim), or a timeout (objects still rocking or rolling at the time
+limit; contacts have no rolling friction, as in the cuboid task). The defaults' mix is in
+docs/tasks.md and docs/performance.md (``benchmarks/clutter_speed.py``).
 
 Speed (a documented choice). Compiling a model per episode costs more than simulating
 it, so each worker process compiles one *pool* model per parameter set
@@ -37,12 +37,11 @@ episodes run before it in the process. The YCB collision defaults (``solref`` 4 
 a 2 ms step; at the shared 5 ms step every geom gets a contact time constant of two
 steps (MuJoCo's stability rule) instead of a four times smaller step. Clutter of kind
 ``box`` collides as its oriented bounding box (``box_primitives``): box contacts are
-cheaper than hull-hull ones and rest sooner on flat faces (about 15 % more episodes/s).
-The 48-hull bowl and 24-hull mug cost about 25 % and 10 % more per step while present;
-clutter is drawn without replacement, so there is at most one of each.
-``sleep_tolerance_m_s`` (0.01 m/s by default, half the rest speed) lets MuJoCo freeze the
-settled clutter while the bottle falls (:mod:`stages.tasks.physics`, "island sleeping"):
-about 1.3 times the episodes per second of 0 (off), with the same outcome mix.
+cheaper than hull-hull ones and rest sooner on flat faces. The many-hull bowl and mug cost
+more per step while present; clutter is drawn without replacement, so there is at most one
+of each. ``sleep_tolerance_m_s`` (0.01 m/s by default, half the rest speed) lets MuJoCo
+freeze the settled clutter while the bottle falls (:mod:`stages.tasks.physics`, "island
+sleeping"), with the same outcome mix. What each of these saves: docs/performance.md.
 
 Object ``i`` of an episode is the body ``o<i>`` in :func:`final_scene` (the manipuland is
 ``o0``), its geoms ``o<i>/cNN`` (the asset's convex parts) or ``o<i>/box``.

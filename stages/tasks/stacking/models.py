@@ -111,8 +111,9 @@ _DATA: dict[int, mujoco.MjData] = {}  # model signature -> the process's one MjD
 def _data_for(model: mujoco.MjModel) -> mujoco.MjData:
     """An MjData for ``model``, shared by every model of the same structure (MuJoCo's signature).
 
-    Allocating one takes 0.5 ms; models that differ only in box sizes and masses have the
-    same signature, so MuJoCo accepts one data for all of them. Every episode resets it.
+    Allocating one costs as much as a good part of an episode; models that differ only in box
+    sizes and masses have the same signature, so MuJoCo accepts one data for all of them.
+    Every episode resets it.
     """
     if model.signature not in _DATA:
         _DATA[model.signature] = mujoco.MjData(model)
@@ -124,8 +125,8 @@ def compiled_scene(folder: str, names: tuple[str, ...], timestep_s: float, integ
               solimp: tuple[float, float, float], sleep_tolerance_m_s: float = 0.0) -> CompiledScene:
     """A compiled scene per tuple of box types (and model options), per process.
 
-    Building and compiling one takes about 0.4 ms, a twentieth of an episode's CPU; the
-    cache saves it for the box tuples that recur (those of 1 or 2 stack members soon do).
+    The cache saves building and compiling one for the box tuples that recur (those of 1 or
+    2 stack members soon do).
     Callers never change the model and reset the data at every episode start, so sharing
     is safe.
     """

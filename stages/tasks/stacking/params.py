@@ -14,9 +14,8 @@ from stages.tasks.ycb import ASSETS_DIR_DOC, DEFAULT_ASSETS_DIR
 # MuJoCo's default contact impedance (0.9, 0.95) softens a contact the lighter its bodies
 # are against the load they carry (the regularisation grows with 1 / mass): a 28 g foam
 # brick under a 0.73 kg wood block sinks millimetres and tilts, and a tall stack creeps
-# over within a second or never comes to rest (2.3 % of 1000 sampled stacks collapsed
-# before the release). With impedance 0.99 at the 5 ms step it is 0.5 %, for about 5 %
-# more steps.
+# over within a second or never comes to rest. Impedance 0.99 at the 5 ms step keeps such
+# stacks standing for a few more steps (docs/performance.md, "Measured choices").
 CONTACT_SOLIMP = (0.99, 0.999, 0.001)
 
 # The YCB objects with six flat faces (SOURCES.md section 3), in the thesis's spirit of
