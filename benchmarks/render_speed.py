@@ -59,6 +59,8 @@ def _breakdown(root: Path, frames: int) -> dict[str, float]:
 
     params = load_project_params(root / "params.yaml")
     render, task = params.render, TASKS.get("cuboid_placement")
+    own = params.tasks.cuboid_placement.render
+    viewpoint, plane = own.viewpoint_within(render.viewpoint, "cuboid_placement"), own.plane_removal_within(render.plane_removal)
     episodes = pq.read_table(root / "datasets/cuboid_placement/episodes/episodes.parquet").to_pylist()[:frames]
     objects = pq.read_table(root / "datasets/cuboid_placement/episodes/objects.parquet").to_pylist()
     steps: dict[str, list[float]] = {"scene_ms": [], "raycast_ms": [], "kinect_ms": [], "plane_removal_ms": []}
@@ -66,14 +68,14 @@ def _breakdown(root: Path, frames: int) -> dict[str, float]:
         t0 = time.perf_counter()
         model, data = task.final_scene(row, [o for o in objects if o["episode"] == row["episode"]], params.simulate.physics)
         centre = np.array([row["container_x_m"], row["container_y_m"], row["container_floor_z_m"] + row["container_height_m"] / 2])
-        view = sample_viewpoint(render.viewpoint_of("cuboid_placement"), centre, row["container_yaw_rad"], episode_rng(0, "camera", row["episode"]))
+        view = sample_viewpoint(viewpoint, centre, row["container_yaw_rad"], episode_rng(0, "camera", row["episode"]))
         t1 = time.perf_counter()
         cast = raycast(model, data, view.pose, render.intrinsics, render.max_depth_m, render.raycast_step_px,
                        backend=render.raycaster)
         t2 = time.perf_counter()
         measured = simulate_kinect(cast.depth_m, render.intrinsics, render.kinect, episode_rng(0, "kinect", row["episode"]))
         t3 = time.perf_counter()
-        remove_ground_plane(measured, render.intrinsics, render.plane_params("cuboid_placement"))
+        remove_ground_plane(measured, render.intrinsics, plane)
         t4 = time.perf_counter()
         for key, dt in zip(steps, (t1 - t0, t2 - t1, t3 - t2, t4 - t3)):
             steps[key].append(1e3 * dt)

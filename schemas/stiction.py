@@ -72,7 +72,7 @@ STICTION_V1 = TableSchema(
         Column("grasp_x_m", _F64, "m", "top grasp origin, world x"),
         Column("grasp_y_m", _F64, "m", "top grasp origin, world y"),
         Column("grasp_z_m", _F64, "m", "top grasp origin, world z (top of the bounding box)"),
-        Column("pull_status", _STR, "", "moved | not_moved | unstable | diverged (stages.tasks.pile_pull)"),
+        Column("pull_status", _STR, "", "moved | not_moved | unstable | diverged (stages.tasks.piles.pull)"),
         Column("true_force_n", _F64, "N", "pull test: smallest force along the extraction direction that moved it"),
         Column("true_held_n", _F64, "N", "pull test: largest force that did not move it"),
         Column("pull_trials", _I64, "", "force levels tried"),

@@ -21,9 +21,9 @@ Defaults (``params.yaml`` ``render.viewpoint``): 1.0-1.6 m away (the container, 
 wide, then spans about 200-350 px of a 640 px Kinect image, well inside its 0.5-6 m range),
 45-75 degrees elevation (a Kinect on a stand above a tabletop, looking down into the
 container), all azimuths, and 5 cm of target jitter so the container is not always centred.
-A task may differ in some of these keys (``render.task_viewpoint``, read through
-:meth:`stages.imaging.render.RenderParams.viewpoint_of`): ``clutter_placement`` looks into its
-smaller bin from 0.7-1.0 m at 60-88 degrees, past the clutter piled inside it.
+A task may differ in some of these keys (``tasks.<task>.render.viewpoint``, read through
+:meth:`stages.tasks.settings.RenderSettings.viewpoint_within`): ``clutter_placement`` looks into
+its smaller bin from 0.7-1.0 m at 60-88 degrees, past the clutter piled inside it.
 """
 
 from __future__ import annotations

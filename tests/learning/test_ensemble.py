@@ -71,7 +71,7 @@ def test_an_ensemble_of_a_missing_member_says_which_to_train(tmp_path, outcome, 
 
 def _meta(**changes) -> dict:
     meta = {"kind": "classifier", "classes": ["success", "a"], "data": {"preprocessed": "ab12"},
-            "preprocess": {"bitmap": {"bit_depth": 8}, "task_channels": {}}, "plane_removal": {},
+            "preprocess": {"bitmap": {"bit_depth": 8}, "channels": ["gx", "gy", "magnitude"]}, "plane_removal": {},
             "intrinsics": {"fx": 580.0}, "input_spec": {"height": 128, "width": 128},
             "params": {"validation_share": 0.05, "split_seed": 0}}
     return {**meta, **changes}
@@ -80,7 +80,7 @@ def _meta(**changes) -> dict:
 @pytest.mark.parametrize("changes, message", [
     ({"classes": ["success", "b"]}, "differ in the classes"),
     ({"data": {"preprocessed": "cd34"}}, "differ in the preprocessed images"),
-    ({"preprocess": {"bitmap": {"bit_depth": 16}, "task_channels": {}}}, "differ in the bitmap and crop"),
+    ({"preprocess": {"bitmap": {"bit_depth": 16}, "channels": ["gx", "gy", "magnitude"]}}, "differ in the bitmap and crop"),
     ({"input_spec": {"height": 64, "width": 64}}, "read images of (128, 128) and (64, 64) px"),
     ({"params": {"validation_share": 0.1, "split_seed": 0}}, "trained on other splits"),
     ({"kind": "segmenter"}, "is a segmenter"),
@@ -97,8 +97,8 @@ def test_a_segmenter_is_named_as_such_wherever_it_stands():
         _check_agreement(["one", "two"], [segmenter, _meta()])
 
 
-def test_members_from_the_same_images_agree_whatever_other_tasks_preprocess():
-    other_channels = _meta(preprocess={"bitmap": {"bit_depth": 8}, "task_channels": {"stacking": ["depth"]}})
+def test_members_agree_whatever_else_the_preprocessing_records():
+    other_channels = _meta(preprocess={"bitmap": {"bit_depth": 8}, "channels": ["gx", "gy", "depth"], "other": 1})
     _check_agreement(["one", "two"], [_meta(), other_channels])
 
 
