@@ -14,10 +14,12 @@ stages:
         - pipeline
         - schemas
         - stages/__init__.py
+        - stages/depth
         - stages/placement/__init__.py
         - stages/placement/params.py
         - stages/placement/simulate.py
         - stages/placement/trajectory_mcap.py
+        - stages/stiction
         - stages/tasks
       params:
         - simulate
@@ -31,10 +33,12 @@ stages:
       - pipeline
       - schemas
       - stages/__init__.py
+      - stages/depth
       - stages/placement/__init__.py
       - stages/placement/params.py
       - stages/placement/simulate.py
       - stages/placement/trajectory_mcap.py
+      - stages/stiction
       - stages/tasks
     params:
       - simulate
@@ -50,9 +54,11 @@ stages:
         - pipeline
         - schemas
         - stages/__init__.py
+        - stages/depth
         - stages/placement/__init__.py
         - stages/placement/features.py
         - stages/placement/params.py
+        - stages/stiction
         - stages/tasks
       params:
         - features
@@ -67,12 +73,14 @@ stages:
         - pipeline
         - schemas
         - stages/__init__.py
+        - stages/depth
         - stages/modes/__init__.py
         - stages/modes/catalogue.py
         - stages/modes/clustering.py
         - stages/modes/discovery.py
         - stages/modes/keys.py
         - stages/modes/params.py
+        - stages/stiction
         - stages/tasks
       params:
         - modes
@@ -119,21 +127,12 @@ stages:
         - pipeline
         - schemas
         - stages/__init__.py
-        - stages/depth/__init__.py
-        - stages/depth/bitmap.py
-        - stages/depth/camera.py
-        - stages/depth/effects.py
-        - stages/depth/kinect.py
-        - stages/depth/kinect_params.py
-        - stages/depth/planes.py
-        - stages/depth/raycast.py
-        - stages/depth/sobel.py
-        - stages/depth/triangle_caster.py
-        - stages/depth/viewpoint.py
+        - stages/depth
         - stages/imaging/__init__.py
         - stages/imaging/depth_mcap.py
         - stages/imaging/params.py
         - stages/imaging/render.py
+        - stages/stiction
         - stages/tasks
       params:
         - render
@@ -154,18 +153,12 @@ stages:
         - pipeline
         - schemas
         - stages/__init__.py
-        - stages/depth/__init__.py
-        - stages/depth/bitmap.py
-        - stages/depth/camera.py
-        - stages/depth/container_frame.py
-        - stages/depth/kinect_params.py
-        - stages/depth/planes.py
-        - stages/depth/sobel.py
-        - stages/depth/viewpoint.py
+        - stages/depth
         - stages/imaging/__init__.py
         - stages/imaging/depth_mcap.py
         - stages/imaging/params.py
         - stages/imaging/preprocess.py
+        - stages/stiction
         - stages/tasks
       params:
         - preprocess
@@ -183,21 +176,10 @@ stages:
         - pipeline
         - schemas
         - stages/__init__.py
-        - stages/depth/__init__.py
-        - stages/depth/bitmap.py
-        - stages/depth/camera.py
-        - stages/depth/container_frame.py
-        - stages/depth/effects.py
-        - stages/depth/kinect.py
-        - stages/depth/kinect_params.py
-        - stages/depth/planes.py
-        - stages/depth/raycast.py
-        - stages/depth/sobel.py
-        - stages/depth/triangle_caster.py
-        - stages/depth/viewpoint.py
+        - stages/depth
         - stages/imaging
-        - stages/models/__init__.py
-        - stages/models/split.py
+        - stages/models
+        - stages/stiction
         - stages/tasks
       params:
         - render
@@ -221,21 +203,10 @@ stages:
         - pipeline
         - schemas
         - stages/__init__.py
-        - stages/depth/__init__.py
-        - stages/depth/bitmap.py
-        - stages/depth/camera.py
-        - stages/depth/container_frame.py
-        - stages/depth/effects.py
-        - stages/depth/kinect.py
-        - stages/depth/kinect_params.py
-        - stages/depth/planes.py
-        - stages/depth/raycast.py
-        - stages/depth/sobel.py
-        - stages/depth/triangle_caster.py
-        - stages/depth/viewpoint.py
+        - stages/depth
         - stages/imaging
-        - stages/models/__init__.py
-        - stages/models/split.py
+        - stages/models
+        - stages/stiction
         - stages/tasks
       params:
         - preprocess
@@ -252,23 +223,12 @@ stages:
         - pipeline
         - schemas
         - stages/__init__.py
-        - stages/depth/__init__.py
-        - stages/depth/sobel.py
+        - stages/depth
         - stages/learning/__init__.py
         - stages/learning/params.py
         - stages/learning/train.py
-        - stages/models/__init__.py
-        - stages/models/auxiliary.py
-        - stages/models/checkpoint.py
-        - stages/models/data.py
-        - stages/models/ensemble.py
-        - stages/models/registry.py
-        - stages/models/resnet.py
-        - stages/models/segmenter.py
-        - stages/models/small_cnn.py
-        - stages/models/split.py
-        - stages/models/trainer.py
-        - stages/models/zoo.py
+        - stages/models
+        - stages/stiction
         - stages/tasks
       params:
         - train.channels
@@ -312,23 +272,12 @@ stages:
         - pipeline
         - schemas
         - stages/__init__.py
-        - stages/depth/__init__.py
-        - stages/depth/sobel.py
+        - stages/depth
         - stages/learning/__init__.py
         - stages/learning/params.py
         - stages/learning/train.py
-        - stages/models/__init__.py
-        - stages/models/auxiliary.py
-        - stages/models/checkpoint.py
-        - stages/models/data.py
-        - stages/models/ensemble.py
-        - stages/models/registry.py
-        - stages/models/resnet.py
-        - stages/models/segmenter.py
-        - stages/models/small_cnn.py
-        - stages/models/split.py
-        - stages/models/trainer.py
-        - stages/models/zoo.py
+        - stages/models
+        - stages/stiction
         - stages/tasks
       params:
         - train.variants.${key}
@@ -372,13 +321,13 @@ stages:
         - pipeline
         - schemas
         - stages/__init__.py
-        - stages/depth/__init__.py
-        - stages/depth/sobel.py
+        - stages/depth
         - stages/learning/__init__.py
         - stages/learning/evaluate.py
         - stages/learning/params.py
         - stages/learning/train.py
         - stages/models
+        - stages/stiction
         - stages/tasks
       params:
         - evaluate.presence_min_pixels
@@ -406,13 +355,13 @@ stages:
         - pipeline
         - schemas
         - stages/__init__.py
-        - stages/depth/__init__.py
-        - stages/depth/sobel.py
+        - stages/depth
         - stages/learning/__init__.py
         - stages/learning/evaluate.py
         - stages/learning/params.py
         - stages/learning/train.py
         - stages/models
+        - stages/stiction
         - stages/tasks
       params:
         - evaluate.presence_min_pixels
@@ -440,13 +389,13 @@ stages:
         - pipeline
         - schemas
         - stages/__init__.py
-        - stages/depth/__init__.py
-        - stages/depth/sobel.py
+        - stages/depth
         - stages/learning/__init__.py
         - stages/learning/evaluate.py
         - stages/learning/params.py
         - stages/learning/train.py
         - stages/models
+        - stages/stiction
         - stages/tasks
       params:
         - evaluate.presence_min_pixels
@@ -475,19 +424,11 @@ stages:
         - pipeline
         - schemas
         - stages/__init__.py
-        - stages/depth/__init__.py
-        - stages/depth/sobel.py
+        - stages/depth
         - stages/learning/__init__.py
         - stages/learning/ensemble.py
         - stages/learning/params.py
-        - stages/models/__init__.py
-        - stages/models/checkpoint.py
-        - stages/models/ensemble.py
-        - stages/models/registry.py
-        - stages/models/resnet.py
-        - stages/models/segmenter.py
-        - stages/models/small_cnn.py
-        - stages/models/zoo.py
+        - stages/models
       params:
         - train.ensembles.${key}
       outs:
@@ -499,18 +440,12 @@ stages:
       - pipeline
       - schemas
       - stages/__init__.py
+      - stages/depth
       - stages/piles/__init__.py
       - stages/piles/object_labels.py
       - stages/piles/params.py
       - stages/piles/stiction.py
-      - stages/stiction/__init__.py
-      - stages/stiction/directions.py
-      - stages/stiction/gpis.py
-      - stages/stiction/graph.py
-      - stages/stiction/grasp.py
-      - stages/stiction/lp.py
-      - stages/stiction/manifold.py
-      - stages/stiction/wrench.py
+      - stages/stiction
       - stages/tasks
     params:
       - stiction
@@ -525,29 +460,14 @@ stages:
       - pipeline
       - schemas
       - stages/__init__.py
-      - stages/depth/__init__.py
-      - stages/depth/camera.py
-      - stages/depth/effects.py
-      - stages/depth/kinect.py
-      - stages/depth/kinect_params.py
-      - stages/depth/planes.py
-      - stages/depth/raycast.py
-      - stages/depth/triangle_caster.py
-      - stages/depth/viewpoint.py
+      - stages/depth
       - stages/piles/__init__.py
       - stages/piles/object_labels.py
       - stages/piles/params.py
       - stages/piles/perception.py
       - stages/piles/singulation.py
       - stages/piles/stiction.py
-      - stages/stiction/__init__.py
-      - stages/stiction/directions.py
-      - stages/stiction/gpis.py
-      - stages/stiction/graph.py
-      - stages/stiction/grasp.py
-      - stages/stiction/lp.py
-      - stages/stiction/manifold.py
-      - stages/stiction/wrench.py
+      - stages/stiction
       - stages/tasks
     params:
       - pile_perception
@@ -563,19 +483,13 @@ stages:
       - pipeline
       - schemas
       - stages/__init__.py
+      - stages/depth
       - stages/piles/__init__.py
       - stages/piles/object_labels.py
       - stages/piles/params.py
       - stages/piles/plots.py
       - stages/piles/stiction.py
-      - stages/stiction/__init__.py
-      - stages/stiction/directions.py
-      - stages/stiction/gpis.py
-      - stages/stiction/graph.py
-      - stages/stiction/grasp.py
-      - stages/stiction/lp.py
-      - stages/stiction/manifold.py
-      - stages/stiction/wrench.py
+      - stages/stiction
       - stages/tasks
     params:
       - stiction_plots

@@ -3,8 +3,9 @@
 Imports are read from the source (every ``import`` and ``from ... import`` statement, at any
 depth of the module), so nothing is imported here. A module's package ``__init__`` files
 count too: Python runs them on the way in. ``from package import name`` counts the
-submodule ``package.name`` when there is one. Only modules under ``roots`` (the project's
-top-level packages) are followed.
+submodule ``package.name`` when there is one, and a package that discovers its subpackages
+(``pkgutil.iter_modules``) imports each of them. Only modules of the project's top-level
+packages are followed.
 
 :func:`covering` turns a set of files into the shortest list of files and folders that
 covers exactly them (a folder whose every ``.py`` file is in the set stands for them), the
@@ -49,6 +50,14 @@ def _imported_names(path: Path, module: str) -> set[str]:
     return names
 
 
+def _discovered(path: Path, module: str) -> set[str]:
+    """The subpackages a package imports by discovery (its ``__init__`` walks its own path with
+    ``pkgutil.iter_modules``, as :mod:`stages.tasks` does), which no import statement names."""
+    if path.name != "__init__.py" or "pkgutil.iter_modules" not in path.read_text():
+        return set()
+    return {f"{module}.{sub.name}" for sub in sorted(path.parent.iterdir()) if (sub / "__init__.py").is_file()}
+
+
 @cache
 def _direct(root: Path, module: str) -> frozenset[str]:
     """Project modules that ``module`` imports directly, with their parent packages."""
@@ -56,7 +65,7 @@ def _direct(root: Path, module: str) -> frozenset[str]:
     if path is None:
         return frozenset()
     found: set[str] = set()
-    for name in _imported_names(path, module):
+    for name in _imported_names(path, module) | _discovered(path, module):
         if name.split(".")[0] not in PROJECT_PACKAGES:
             continue
         parts = name.split(".")

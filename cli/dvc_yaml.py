@@ -4,8 +4,8 @@ Every stage of ``dvc.yaml`` comes from a :class:`pipeline.stage.DvcStage` of a
 :class:`pipeline.stage.StageSpec` (:mod:`stages.catalogue`): its command is ``outcome run``,
 its params and outs are the declared ones, and its deps are the declared data and assets
 followed by the project code the stage's module imports, directly or not
-(:mod:`cli.code_deps`): each module of the stage families and libraries, and the
-framework, schema and task folders as a whole (:data:`WHOLE`). A change to any of that code
+(:mod:`cli.code_deps`): each module of the stage families, and the framework, schema,
+task and library folders as a whole (:data:`WHOLE`). A change to any of that code
 reruns the stage; a change to a module it does not import does not. ``{task}`` and ``{variant}`` become DVC's ``${item}``, ``${item.task}``
 and ``${key}``.
 """
@@ -32,8 +32,9 @@ hand: change a declaration and run the command again (tests check the file is cu
 Every command is 'outcome run STAGE --task TASK'; every knob is in params.yaml.
 """
 # Folders a stage depends on as a whole when it imports from them: the framework, the artefact
-# schemas and the tasks (the registry imports every task). Elsewhere each module is a dep.
-WHOLE = ("pipeline", "schemas", "stages/tasks")
+# schemas, the tasks (the registry imports every task) and the libraries. Within the stage
+# families each module is a dep: editing preprocess.py reruns no render.
+WHOLE = ("pipeline", "schemas", "stages/tasks", "stages/depth", "stages/stiction", "stages/models")
 FOREACH = {"placement": "${placement_tasks}", "variants": "${train.variants}", "ensembles": "${train.ensembles}"}
 
 

@@ -112,7 +112,8 @@ IMPORTS_LOG_ENV = "OUTCOME_IMPORTS_LOG"
 
 def log_imports(stage: str, task: str | None, variant: str | None, modules: set[str]) -> None:
     """With ``$OUTCOME_IMPORTS_LOG`` set, append one JSON line naming the project source files
-    the stage imported while it ran (the tests check each is among its ``dvc.yaml`` deps)."""
+    the stage imported while it ran (the tests check each is among its ``dvc.yaml`` deps: an
+    import that reading the source cannot see would show here)."""
     log = os.environ.get(IMPORTS_LOG_ENV)
     if not log:
         return

@@ -88,7 +88,9 @@ def test_dvc_repro_builds_the_pipeline_from_params(tmp_path):
 
 def _assert_imports_are_deps(log: Path) -> None:
     """Every project file a stage imported while it ran lies among its dvc.yaml deps (a file,
-    or a folder holding it): nothing the stage runs on changes without DVC noticing."""
+    or a folder holding it): an import that the generator's reading of the source missed
+    would show here. (What the CLI loads before the stage, the catalogue and every params
+    section and task, is the static closure's to cover: tests/test_layout.py.)"""
     instances = {stage["cmd"]: stage for _, _, stage in _stage_instances()}
     records = [json.loads(line) for line in log.read_text().splitlines()]
     assert len(records) >= len(instances)  # every stage ran and logged

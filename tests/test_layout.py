@@ -211,3 +211,16 @@ def test_the_readme_layout_is_the_tree():
     packages = {str(p.parent.relative_to(REPO)) for top in PROJECT_PACKAGES for p in (REPO / top).rglob("__init__.py")}
     unnamed = sorted(p for p in packages if p not in named)
     assert not unnamed, f"packages the README layout does not name: {unnamed}"
+
+
+@pytest.mark.parametrize("module", ["stages.placement.simulate", "stages.modes.labels"])
+def test_a_modules_code_deps_are_what_importing_it_loads(module):
+    """The code deps found by reading the source (the discovered task packages included) are
+    the project files a fresh interpreter loads when it imports the stage's module."""
+    from cli.code_deps import closure_files
+
+    code = (f"import sys, {module}; print('\\n'.join(sorted(m.__file__ for m in list(sys.modules.values()) "
+            f"if getattr(m, '__file__', None) and m.__name__.split('.')[0] in {PROJECT_PACKAGES!r})))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, check=True).stdout
+    loaded = {Path(line).resolve().relative_to(REPO) for line in out.split()}
+    assert loaded == closure_files(REPO, module)
