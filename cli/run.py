@@ -91,9 +91,11 @@ def run_stage(args: argparse.Namespace, console: Console) -> None:
     runner = RunnerOptions(workers=args.workers, scheduler=args.scheduler)
     runner.resolved_workers()  # a bad --workers fails here, before any work
     dvc = spec.dvc_stage_for(args.task, TASKS.get(args.task).kind if args.task else None, source)
-    # The stage sees the params keys its dvc.yaml stage tracks, and no others.
-    view = ParamsView(params, dvc.declared_params(args.task, args.variant), owner=f"stage {spec.name!r}")
-    ctx = StageContext(spec.name, view, root, args.task, runner, console, args.variant, source == "ensembles")
+    # The stage sees the params keys its dvc.yaml stage tracks, and no others (a stage that
+    # DVC does not run sees them all).
+    if dvc is not None:
+        params = ParamsView(params, dvc.declared_params(args.task, args.variant), owner=f"stage {spec.name!r}")
+    ctx = StageContext(spec.name, params, root, args.task, runner, console, args.variant, source == "ensembles")
     loaded = set(sys.modules)
     run = spec.load()
     started = time.perf_counter()

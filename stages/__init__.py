@@ -11,3 +11,10 @@ Below them: the tasks (:mod:`stages.tasks`) and the libraries :mod:`stages.depth
 (:mod:`cli`) on top, then the catalogue, the families, the tasks, the libraries, and
 :mod:`pipeline` and :mod:`schemas` at the bottom.
 """
+
+import os
+
+# MuJoCo picks its OpenGL back end when it is first imported, and every stage module is
+# imported through this package. The factory renders headless (no display, no GPU), so
+# default to EGL (Mesa); a user's MUJOCO_GL wins.
+os.environ.setdefault("MUJOCO_GL", "egl")

@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+import stages  # noqa: F401 - first: its MuJoCo headless default precedes any test's import of mujoco
 from cli.main import main
 from pipeline.paths import TaskPaths
 

@@ -10,14 +10,9 @@ to ``dvc.yaml``. Shared parts: :mod:`stages.tasks.base` (the interface and regis
 """
 
 import importlib
-import os
 import pkgutil
 
-# MuJoCo picks its OpenGL back end when it is first imported. The factory renders
-# headless (no display, no GPU), so default to EGL (Mesa); a user's MUJOCO_GL wins.
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-from stages.tasks.base import TASKS, EpisodeResult, SceneBox, Task  # noqa: E402
+from stages.tasks.base import TASKS, EpisodeResult, SceneBox, Task
 
 FAMILIES = tuple(sorted(m.name for m in pkgutil.iter_modules(__path__) if m.ispkg))
 for _family in FAMILIES:
