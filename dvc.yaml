@@ -130,6 +130,7 @@ stages:
         - stages/depth
         - stages/imaging/__init__.py
         - stages/imaging/depth_mcap.py
+        - stages/imaging/measurement.py
         - stages/imaging/params.py
         - stages/imaging/render.py
         - stages/stiction
@@ -163,6 +164,7 @@ stages:
       params:
         - preprocess
         - tasks.${item}.preprocess
+        - simulate.seed
       outs:
         - datasets/${item}/preprocessed
   # The second synthetic test set: the validation episodes from other views, other noise.
@@ -211,8 +213,71 @@ stages:
       params:
         - preprocess
         - tasks.${item}.preprocess
+        - simulate.seed
       outs:
         - datasets/${item}/preprocessed_robust
+  # The robustness suite (evaluate.shifts): the validation episodes, one sensor shift a family.
+  render_shifts:
+    foreach: ${placement_tasks}
+    do:
+      cmd: outcome run render_shifts --task ${item}
+      deps:
+        - datasets/${item}/episodes
+        - assets/ycb
+        - pipeline
+        - schemas
+        - stages/__init__.py
+        - stages/depth
+        - stages/imaging/__init__.py
+        - stages/imaging/depth_mcap.py
+        - stages/imaging/measurement.py
+        - stages/imaging/params.py
+        - stages/imaging/preprocess.py
+        - stages/imaging/render.py
+        - stages/imaging/suite.py
+        - stages/models
+        - stages/stiction
+        - stages/tasks
+      params:
+        - render
+        - simulate.seed
+        - simulate.physics
+        - tasks.${item}.render
+        - evaluate.shifts
+        - train.validation_share
+        - train.split_seed
+      outs:
+        - datasets/${item}/suite/depth
+  preprocess_shifts:
+    foreach: ${placement_tasks}
+    do:
+      cmd: outcome run preprocess_shifts --task ${item}
+      deps:
+        - datasets/${item}/suite/depth
+        - datasets/${item}/episodes
+        - datasets/${item}/features.parquet
+        - datasets/${item}/modes/modes.parquet
+        - pipeline
+        - schemas
+        - stages/__init__.py
+        - stages/depth
+        - stages/imaging/__init__.py
+        - stages/imaging/depth_mcap.py
+        - stages/imaging/measurement.py
+        - stages/imaging/params.py
+        - stages/imaging/preprocess.py
+        - stages/imaging/render.py
+        - stages/imaging/suite.py
+        - stages/models
+        - stages/stiction
+        - stages/tasks
+      params:
+        - preprocess
+        - tasks.${item}.preprocess
+        - simulate.seed
+        - evaluate.shifts
+      outs:
+        - datasets/${item}/suite/preprocessed
   train:
     foreach: ${placement_tasks}
     do:
@@ -318,10 +383,18 @@ stages:
         - models/${item}/model.pt
         - datasets/${item}/preprocessed
         - datasets/${item}/preprocessed_robust
+        - datasets/${item}/suite/preprocessed
         - pipeline
         - schemas
         - stages/__init__.py
         - stages/depth
+        - stages/imaging/__init__.py
+        - stages/imaging/depth_mcap.py
+        - stages/imaging/measurement.py
+        - stages/imaging/params.py
+        - stages/imaging/preprocess.py
+        - stages/imaging/render.py
+        - stages/imaging/suite.py
         - stages/learning/__init__.py
         - stages/learning/evaluate.py
         - stages/learning/params.py
@@ -332,6 +405,7 @@ stages:
       params:
         - evaluate.presence_min_pixels
         - evaluate.timing_runs
+        - evaluate.shifts
       outs:
         - models/${item}/MODEL_CARD.md:
             cache: false
@@ -344,6 +418,11 @@ stages:
             x: predicted
             y: actual
             cache: false
+        - models/${item}/shifts.csv:
+            template: bar_horizontal
+            x: score
+            y: family
+            cache: false
   evaluate_variant:
     foreach: ${train.variants}
     do:
@@ -352,10 +431,18 @@ stages:
         - models/${item.task}/variants/${key}/model.pt
         - datasets/${item.task}/preprocessed
         - datasets/${item.task}/preprocessed_robust
+        - datasets/${item.task}/suite/preprocessed
         - pipeline
         - schemas
         - stages/__init__.py
         - stages/depth
+        - stages/imaging/__init__.py
+        - stages/imaging/depth_mcap.py
+        - stages/imaging/measurement.py
+        - stages/imaging/params.py
+        - stages/imaging/preprocess.py
+        - stages/imaging/render.py
+        - stages/imaging/suite.py
         - stages/learning/__init__.py
         - stages/learning/evaluate.py
         - stages/learning/params.py
@@ -366,6 +453,7 @@ stages:
       params:
         - evaluate.presence_min_pixels
         - evaluate.timing_runs
+        - evaluate.shifts
       outs:
         - models/${item.task}/variants/${key}/MODEL_CARD.md:
             cache: false
@@ -378,6 +466,11 @@ stages:
             x: predicted
             y: actual
             cache: false
+        - models/${item.task}/variants/${key}/shifts.csv:
+            template: bar_horizontal
+            x: score
+            y: family
+            cache: false
   evaluate_ensemble:
     foreach: ${train.ensembles}
     do:
@@ -386,10 +479,18 @@ stages:
         - models/${item.task}/ensembles/${key}/model.pt
         - datasets/${item.task}/preprocessed
         - datasets/${item.task}/preprocessed_robust
+        - datasets/${item.task}/suite/preprocessed
         - pipeline
         - schemas
         - stages/__init__.py
         - stages/depth
+        - stages/imaging/__init__.py
+        - stages/imaging/depth_mcap.py
+        - stages/imaging/measurement.py
+        - stages/imaging/params.py
+        - stages/imaging/preprocess.py
+        - stages/imaging/render.py
+        - stages/imaging/suite.py
         - stages/learning/__init__.py
         - stages/learning/evaluate.py
         - stages/learning/params.py
@@ -400,6 +501,7 @@ stages:
       params:
         - evaluate.presence_min_pixels
         - evaluate.timing_runs
+        - evaluate.shifts
       outs:
         - models/${item.task}/ensembles/${key}/MODEL_CARD.md:
             cache: false
@@ -411,6 +513,11 @@ stages:
             template: confusion
             x: predicted
             y: actual
+            cache: false
+        - models/${item.task}/ensembles/${key}/shifts.csv:
+            template: bar_horizontal
+            x: score
+            y: family
             cache: false
   # Ensembles (params.yaml train.ensembles): a task's trained classifiers, probabilities averaged.
   # dvc.yaml cannot list each ensemble's members, so it depends on all of the task's models.

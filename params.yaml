@@ -254,6 +254,20 @@ render:                      # synthetic Kinect v1 depth of every 'ok' episode's
     min_range_m: 0.5
     max_range_m: 6.0
     max_incidence_deg: 75.0
+  randomise:                 # the sensor drawn anew for every training episode (stages/imaging/measurement.py)
+    enabled: true
+    sigma_scale: [0.6, 1.8]          # x the Kinect model's axial noise (sigma_z0_m, sigma_z_quad_m)
+    regional_sigma_px: [0.0, 0.08]   # its low-frequency regional field, disparity px
+    lateral_sigma_px: [0.4, 1.2]     # its lateral jitter, px
+    dropout_prob: [0.3, 0.8]         # its edge dropout; thin-structure dropout 1.6 x this, at most 1
+    calibration_scale_share: 0.03    # each frame's depth x U[1 - s, 1 + s], the two frames of a view apart
+    calibration_offset_m: 0.01       # and + U[-o, o], metres
+    camera_motion_translation_m: 0.015   # the frame before taken up to this far off along each world axis, metres
+    camera_motion_rotation_deg: 1.5  # and turned up to this about each camera axis, degrees
+    occluder_prob: 0.5               # share of frames before with the gripper and arm in view
+    gripper_side_m: [0.06, 0.14]     # each side of the gripper box, metres
+    arm_width_m: [0.05, 0.1]         # the arm link's square section, metres
+    arm_length_m: [0.2, 0.8]         # the forearm's length from the wrist, metres
   plane_removal:             # RANSAC ground plane (SPEC A5), for the tasks whose tasks.<task>.render.plane_removal is on
     enabled: true
     distance_threshold_m: 0.012  # below the container's 2 cm floor, above the noise near it
@@ -276,6 +290,22 @@ preprocess:                  # network inputs and targets (SPEC A5, A6)
     crop_margin: 0.15        # crop = container box + 15 % of its size on each side
     output_px: [128, 128]    # network input (height, width)
   channels: [gx, gy, magnitude]   # input channels written for a task that names none (stages/depth/sobel.py)
+  heights: plane             # plane: above the ground plane fitted in each frame; pose: from the camera's known pose
+  plane_fit:                 # that fit, where a frame has no fitted plane of its own (stages/depth/planes.py)
+    enabled: true
+    distance_threshold_m: 0.012
+    ransac_n: 3
+    iterations: 100
+    seed: 0
+    max_fit_points: 3000
+    refine_iterations: 3
+  register_before: ecc       # ecc: the frame before aligned to the frame after before the change channel; none
+  randomise:                 # what the preprocessing believes of each training frame, drawn off the truth
+    enabled: true
+    container_position_m: 0.015   # the container pose for the crop and container_distance: up to this off in x, y (m)
+    container_yaw_deg: 3.0        # and in yaw (degrees)
+    focal_share: 0.02             # the intrinsics it back-projects with: fx, fy x U[1 - f, 1 + f]
+    principal_px: 5.0             # cx, cy + U[-c, c], pixels
 
 train:                       # how every outcome model trains (a task's own model: tasks.<task>.train)
   channels: [gx, gy, magnitude]    # input channels of a task's model that names none (SPEC A6: Sobel)
@@ -308,6 +338,15 @@ evaluate:
   presence_min_pixels: 20    # a predicted mode counts as present from this many pixels
   timing_runs: 50            # single-image CPU inferences timed (median reported)
   robust_seed: 1             # render.seed of the second synthetic test set
+  shifts:                    # the robustness suite (stages/depth/shifts.py: magnitudes and their grounds);
+                             # every model is scored on the validation episodes through each family
+    calibration: {kind: calibration, scale_share: 0.02, offset_m: 0.005}     # per frame, before and after apart
+    khoshelham_elberink: {kind: noise, recipe: khoshelham_elberink}          # another structured-light model
+    fankhauser_tof: {kind: noise, recipe: fankhauser_tof}                    # a time-of-flight sensor (Kinect v2)
+    camera_motion: {kind: camera_motion, translation_m: 0.01, rotation_deg: 1.0}   # the frame before from elsewhere
+    arm_in_view: {kind: occluder}                                            # gripper and arm in the frame before
+    container_pose: {kind: container_pose, position_m: 0.01, yaw_deg: 2.0}   # the bin pose from an estimate
+    intrinsics: {kind: intrinsics, focal_share: 0.02, principal_px: 5.0}     # uncalibrated focal length, centre
 
 stiction:                    # SPEC B: extraction vector of every pile object, checked by a MuJoCo pull test
   seed: 0                    # pile e perturbs from SeedSequence(seed, "<task>.stiction", e)

@@ -3,7 +3,8 @@
 ``outcome run STAGE --task TASK [--set KEY=VALUE ...] [--workers N] [--scheduler ADDRESS] [--root DIR]``
 runs one stage (``dvc.yaml``'s commands are this same command); ``outcome show PATH``
 prints an artefact's schema, provenance and row counts; ``outcome list`` the registered
-stages and tasks; ``outcome modes|label|report TASK`` serve the labellers. User errors print one readable message and exit with status 2.
+stages and tasks; ``outcome scores`` the trained models' scores, family by family of the
+robustness suite; ``outcome modes|label|report TASK`` serve the labellers. User errors print one readable message and exit with status 2.
 """
 
 from __future__ import annotations
@@ -78,10 +79,19 @@ def _parser() -> argparse.ArgumentParser:
     report = task_command("report", "write an HTML page of every mode with example scenes, for labellers")
     report.add_argument("--out", type=Path, default=None, help="output file (default: ROOT/reports/TASK.html)")
     report.add_argument("--examples", type=int, default=8, help="example pictures per mode (default: 8)")
+    scores = commands.add_parser(
+        "scores", help="every trained model's scores on its validation set and each family of the robustness suite",
+        description="Table of the evaluated models (models/*/metrics.json): the headline score and the worst mode's "
+                    "recall on the validation set, the second test set and every family of evaluate.shifts.")
+    scores.add_argument("--task", default=None, help="only this task's models")
+    scores.add_argument("--root", type=Path, default=None, metavar="DIR", help="project root (default: found from cwd)")
+    scores.add_argument("--json", action="store_true", help="print one JSON object: model -> set -> score")
     predict = commands.add_parser("predict", help="mode probabilities and corrective action of a depth image",
                                   description="Classify a depth image with a trained model and print the corrective action.")
     predict.add_argument("model", type=Path, help="checkpoint, e.g. models/cuboid_placement_single/model.pt")
-    predict.add_argument("image", type=Path, help="16-bit PNG depth (see --scale) or .npy of metres")
+    predict.add_argument("image", type=Path,
+                         help="16-bit PNG depth (see --scale) or .npy of metres (H x W or H x W x 1), at least the "
+                              "model's input size")
     predict.add_argument("--scale", type=float, default=0.001, help="metres per PNG unit (default 0.001: millimetres)")
     predict.add_argument("--intrinsics", default=None, metavar="FX,FY,CX,CY",
                          help="camera intrinsics in pixels (default: the training camera's)")
@@ -91,7 +101,9 @@ def _parser() -> argparse.ArgumentParser:
     predict.add_argument("--container", type=Path, default=None, metavar="FILE",
                          help="JSON {\"pose_in_camera\": 4x4, \"inner_size_m\": [L, W, H]}: the container's inner box "
                               "in the camera frame, metres (models reading the 'container_distance' channel)")
-    predict.add_argument("--labels", type=Path, default=None, help="labels file (default: ROOT/labels/TASK.yaml)")
+    predict.add_argument("--labels", type=Path, default=None,
+                         help="labels file (default: labels/TASK.yaml of the project the model was trained in, "
+                              "else of ROOT)")
     predict.add_argument("--root", type=Path, default=None, metavar="DIR")
     predict.add_argument("--json", action="store_true", help="print one JSON object")
     return parser
@@ -122,12 +134,17 @@ def main(argv: list[str] | None = None) -> int:
 
             return dvc_yaml_command(find_root().resolve(), args.write, args.check, out)
         elif args.command == "predict":
-            from cli.predict import predict, print_prediction
+            from cli.predict import predict, print_prediction, warn_unlabelled
 
             root = (args.root or find_root()).resolve()
             result = predict(args.model, args.image, args.scale, args.intrinsics, args.crop, args.labels, root,
                              before_path=args.before, container_path=args.container)
+            warn_unlabelled(result, console)
             print_prediction(result, args.json, out)
+        elif args.command == "scores":
+            from cli.scores import scores_command
+
+            scores_command((args.root or find_root()).resolve(), args.task, args.json, out)
         elif args.command == "report":
             from cli.report import report_command
 

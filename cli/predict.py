@@ -4,16 +4,21 @@ The image goes through the preprocessing the model was trained on, read from the
 checkpoint: ground-plane removal (when the task's training data had it), heights above
 the fitted ground plane as a B-bit bitmap, the crop, the resize and the Sobel channels.
 A real camera's pose is not known, so the tabletop frame comes from the RANSAC plane fit
-itself (height = signed distance from the dominant plane). The crop is ``--crop U,V,W,H``
-in image pixels (for example around the container), else the centred square of the frame.
-A model that reads the ``change`` channel (the YCB tasks' own models) also needs
-``--before IMAGE``: the same view just before the placement, preprocessed alike with the
-plane fitted on the image after. One that reads ``container_distance`` needs
+itself (height = signed distance from the dominant plane), as ``preprocess.heights: plane``
+trains the models. The crop is ``--crop U,V,W,H`` in image pixels (for example around the
+container), else the centred square of the frame. A model that reads the ``change``
+channel (the YCB tasks' own models) also needs ``--before IMAGE``: the same view just
+before the placement, preprocessed alike, with a plane fitted on it too where the model
+was trained so, and aligned to the image after where its training did
+(``preprocess.register_before: ecc``). One that reads ``container_distance`` needs
 ``--container FILE``: the container's pose in the camera frame and its inner size
-(:func:`load_container`).
+(:func:`load_container`), a pose estimate as a robot has it.
 
 Images: a 16-bit PNG with ``--scale`` metres per unit (default 0.001, millimetres; TUM
-frames use 0.0002), 0 = no depth; or a ``.npy`` array of metres, NaN = no depth.
+frames use 0.0002), 0 = no depth; or a ``.npy`` array of metres (H x W or H x W x 1), NaN =
+no depth; at least the model's input size on each side. Corrective actions come from the
+labels of the project the model was trained in (recorded in the checkpoint; else
+``--root``'s) unless ``--labels`` names a file; a mode without one is named in a warning.
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ from rich.table import Table
 
 from pipeline.errors import InputError
 from pipeline.paths import TaskPaths
-from stages.depth.bitmap import BitmapParams, Crop, cut, intensity_from_mm, resize
+from stages.depth.bitmap import BitmapParams, Crop, cut, intensity_from_mm, plane_reference, resize
 from stages.depth.camera import Intrinsics
 from stages.depth.container_frame import (
     CONTAINER_DISTANCE,
@@ -39,7 +44,8 @@ from stages.depth.container_frame import (
     with_container_distance,
 )
 from stages.depth.kinect import to_millimetres_u16
-from stages.depth.planes import PlaneRemovalParams, fit_plane, plane_distance
+from stages.depth.planes import MIN_PLANE_PIXELS, PlaneRemovalParams, fit_plane, plane_distance
+from stages.depth.registration import align_before
 from stages.depth.sobel import NEEDS_BEFORE, network_channels
 from stages.models.checkpoint import load_checkpoint
 from stages.modes.labels import read_labels
@@ -55,14 +61,19 @@ def load_depth(path: Path, scale: float) -> np.ndarray:
             depth = np.load(path, allow_pickle=False)
         except ValueError as error:
             raise InputError(f"{path}: not a readable .npy array ({error})") from None
+        if depth.ndim == 3 and depth.shape[2] == 1:
+            depth = depth[:, :, 0]
         if depth.ndim != 2 or not np.issubdtype(depth.dtype, np.floating):
-            raise InputError(f"{path}: expected a 2-D float array of metres, found {depth.dtype} {depth.shape}")
+            raise InputError(f"{path}: expected an H x W (or H x W x 1) float array of metres, found {depth.dtype} "
+                             f"{depth.shape}")
         depth = depth.astype(np.float32)
         depth[~(depth > 0)] = np.nan
     else:
         image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
         if image is None:
             raise InputError(f"{path}: not an image (expected a 16-bit PNG of depth or a .npy of metres)")
+        if image.ndim == 3 and image.shape[2] == 1:
+            image = image[:, :, 0]
         if image.ndim != 2 or image.dtype != np.uint16:
             raise InputError(f"{path}: expected a single-channel 16-bit depth image, found {image.dtype} {image.shape}")
         depth = image.astype(np.float32) * np.float32(scale)
@@ -70,6 +81,15 @@ def load_depth(path: Path, scale: float) -> np.ndarray:
     if not np.isfinite(depth).any():
         raise InputError(f"{path}: the image holds no valid depth (all zero or NaN)")
     return depth
+
+
+def check_size(depth_m: np.ndarray, meta: dict[str, Any], name: str) -> None:
+    """An image smaller than the model's input on a side cannot be cropped and resized to it."""
+    spec = meta["input_spec"]
+    height, width = depth_m.shape
+    if height < spec["height"] or width < spec["width"]:
+        raise InputError(f"{name}: the image is {width}x{height} px; this model reads {spec['width']}x{spec['height']} "
+                         "px crops, so the image needs at least that size")
 
 
 def parse_crop(text: str | None, shape: tuple[int, int], aspect: float) -> Crop:
@@ -107,9 +127,7 @@ def model_input(depth_m: np.ndarray, intrinsics: Intrinsics, meta: dict[str, Any
                          f"px, got {before_m.shape[1]}x{before_m.shape[0]}")
     plane_params = PlaneRemovalParams(**meta["plane_removal"])
     plane = fit_plane(depth_m, intrinsics, plane_params.model_copy(update={"enabled": True}))
-    # The tabletop frame from the plane: height = n . p + d (unit normal towards the camera).
-    camera_to_world = np.eye(4)
-    camera_to_world[2, :3], camera_to_world[2, 3] = plane[:3], plane[3]
+    camera_to_world = plane_reference(plane)
     bitmap = BitmapParams(**meta["preprocess"]["bitmap"])
     height, width = bitmap.output_px
     crop = parse_crop(crop_text, depth_m.shape, width / height)
@@ -121,13 +139,22 @@ def model_input(depth_m: np.ndarray, intrinsics: Intrinsics, meta: dict[str, Any
             depth[np.abs(plane_distance(depth_in, intrinsics, plane)) <= plane_params.distance_threshold_m] = np.nan
         return cut(to_millimetres_u16(depth), crop)
 
-    def bitmap_of(window: np.ndarray) -> np.ndarray:
-        image = intensity_from_mm(window, camera_to_world, intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy,
+    def bitmap_of(window: np.ndarray, tabletop: np.ndarray = camera_to_world) -> np.ndarray:
+        image = intensity_from_mm(window, tabletop, intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy,
                                   (crop.u, crop.v), bitmap)
         return resize(image, bitmap)
 
     window = window_of(depth_m)
-    before = bitmap_of(window_of(before_m)) if NEEDS_BEFORE in channels else None
+    before = None
+    if NEEDS_BEFORE in channels:
+        preprocess = meta["preprocess"]
+        tabletop = camera_to_world
+        if preprocess.get("heights", "pose") == "plane" and np.count_nonzero(np.isfinite(before_m)) >= MIN_PLANE_PIXELS:
+            # the frame before on a plane of its own: each frame's depth calibration apart
+            tabletop = plane_reference(fit_plane(before_m, intrinsics, plane_params.model_copy(update={"enabled": True})))
+        before = bitmap_of(window_of(before_m), tabletop)
+        if preprocess.get("register_before", "none") == "ecc":
+            before = align_before(bitmap_of(window), before)
     inputs = network_channels(bitmap_of(window), bitmap.bit_depth, bitmap_channels(channels), before)
     if CONTAINER_DISTANCE not in channels:
         return inputs
@@ -169,6 +196,7 @@ def predict(model_path: Path, image_path: Path, scale: float, intrinsics_text: s
     """Mode probabilities and corrective actions for one depth image (and the one before the placement)."""
     model, meta = load_checkpoint(model_path)
     depth = load_depth(image_path, scale)
+    check_size(depth, meta, str(image_path))
     given = {} if intrinsics_text is None else _intrinsics(intrinsics_text)
     intrinsics = Intrinsics(**{**meta["intrinsics"], "width": depth.shape[1], "height": depth.shape[0], **given})
     before = None if before_path is None else load_depth(before_path, scale)
@@ -176,7 +204,7 @@ def predict(model_path: Path, image_path: Path, scale: float, intrinsics_text: s
     x = torch.from_numpy(model_input(depth, intrinsics, meta, crop, before, container))[None]
     with torch.inference_mode():
         probabilities = torch.softmax(model(x), dim=1)[0].numpy()
-    labels_path = labels_path or TaskPaths(root, meta["task"]).labels
+    labels_path = labels_path or default_labels(meta, root)
     labels = read_labels(labels_path)
     classes = meta["classes"]
     modes = classes if meta["kind"] == "classifier" else classes[2:]
@@ -192,7 +220,19 @@ def predict(model_path: Path, image_path: Path, scale: float, intrinsics_text: s
         scores = {c: float(n / counts.sum()) if counts.sum() else 0.0 for c, n in zip(modes, counts)}
     best = max(scores, key=scores.get)
     return {"model": str(model_path), "task": meta["task"], "kind": meta["kind"], "image": str(image_path),
-            "probabilities": scores, "mode": best, "action": labels.get(best), "labels": str(labels_path)}
+            "probabilities": scores, "mode": best, "action": labels.get(best), "labels": str(labels_path),
+            "unlabelled": unknown}
+
+
+def default_labels(meta: dict[str, Any], root: Path) -> Path:
+    """The labels file of the model's task in the project it was trained in (the checkpoint's
+    ``project``), else under ``root``."""
+    recorded = meta.get("project")
+    if recorded:
+        path = TaskPaths(Path(recorded), meta["task"]).labels
+        if path.exists():
+            return path
+    return TaskPaths(root, meta["task"]).labels
 
 
 def _intrinsics(text: str) -> dict[str, float]:
@@ -213,3 +253,10 @@ def print_prediction(result: dict[str, Any], as_json: bool, console) -> None:
         table.add_row(mode, f"{p:.3f}", "")
     console.print(table)
     console.print(f"most likely: [bold]{result['mode']}[/] -> {result['action'] or 'UNLABELLED'}")
+
+
+def warn_unlabelled(result: dict[str, Any], console) -> None:
+    """A warning naming the model's modes that have no corrective action in the labels used."""
+    if result["unlabelled"]:
+        console.print(f"[yellow]warning:[/] {len(result['unlabelled'])} mode(s) without a corrective action in "
+                      f"{result['labels']}: {', '.join(result['unlabelled'])} (outcome label {result['task']} MODE ACTION)")

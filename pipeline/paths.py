@@ -74,6 +74,16 @@ class TaskPaths:
         return self.dataset / "preprocessed_robust"
 
     @property
+    def suite_depth_dir(self) -> Path:
+        """The robustness suite's depth frames: ``<family>/frames-NNNNN.parquet`` per shift family."""
+        return self.dataset / "suite" / "depth"
+
+    @property
+    def suite_preprocessed_dir(self) -> Path:
+        """The robustness suite's network inputs: one preprocessed folder per shift family."""
+        return self.dataset / "suite" / "preprocessed"
+
+    @property
     def stiction_table(self) -> Path:
         """A pile task's extraction effort of every object (stage ``stiction``)."""
         return self.dataset / "stiction.parquet"

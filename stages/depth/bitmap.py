@@ -156,6 +156,16 @@ def intensity_from_mm(
     return value.astype(params.dtype)
 
 
+def plane_reference(plane: tuple[float, float, float, float]) -> np.ndarray:
+    """A 4x4 "camera -> tabletop" transform whose third row gives a point's height above
+    ``plane`` (camera frame, unit normal towards the camera): what :func:`intensity_from_mm`
+    reads as ``camera_to_world`` when the tabletop comes from a plane fitted in the frame
+    itself rather than from the camera's known pose."""
+    reference = np.eye(4)
+    reference[2, :3], reference[2, 3] = plane[:3], plane[3]
+    return reference
+
+
 def resize(image: np.ndarray, params: BitmapParams, labels: bool = False) -> np.ndarray:
     """Resize a crop to ``output_px``: area averaging, or nearest-neighbour for labels."""
     out_h, out_w = params.output_px

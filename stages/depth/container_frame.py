@@ -20,9 +20,12 @@ millimetres.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
+
+from stages.depth.camera import Intrinsics, project
 
 CONTAINER_DISTANCE = "container_distance"
 DEFAULT_SCALE_M = 0.1  # d = +-10 cm maps to +-1: the bottle's size, the range that decides a placement
@@ -54,6 +57,23 @@ class ContainerBox(NamedTuple):
         out[:3, :3] = [[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]  # R(yaw)^T
         out[:3, 3] = -out[:3, :3] @ np.array([self.x_m, self.y_m, self.floor_z_m])
         return out
+
+
+def outer_box_px(box: ContainerBox, wall_m: float, rotation: np.ndarray, position: np.ndarray,
+                 intrinsics: Intrinsics) -> tuple[float, float, float, float]:
+    """(u_min, v_min, u_max, v_max) of the container's outer box (walls ``wall_m`` thick, from the
+    ground to the rim) seen by a camera at ``position`` with camera -> world ``rotation``,
+    pixels; the whole image when a corner lies behind the camera."""
+    c, s = math.cos(box.yaw_rad), math.sin(box.yaw_rad)
+    hx, hy = box.inner_x_m / 2 + wall_m, box.inner_y_m / 2 + wall_m
+    top = wall_m + box.height_m
+    local = np.array([[sx * hx, sy * hy, z] for sx in (-1, 1) for sy in (-1, 1) for z in (0.0, top)])
+    world = local @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    world[:, :2] += (box.x_m, box.y_m)
+    uv, z = project((world - position) @ rotation, intrinsics)
+    if np.any(z <= 0):
+        return (0.0, 0.0, float(intrinsics.width - 1), float(intrinsics.height - 1))
+    return (float(uv[:, 0].min()), float(uv[:, 1].min()), float(uv[:, 0].max()), float(uv[:, 1].max()))
 
 
 def container_distance(depth_mm: np.ndarray, camera_to_world: np.ndarray, fx: float, fy: float, cx: float, cy: float,

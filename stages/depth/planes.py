@@ -27,6 +27,9 @@ from stages.depth.camera import Intrinsics, ParamsModel, check_depth_image, pixe
 
 Plane = tuple[float, float, float, float]
 _DISTANCE_BLOCK = 1_000_000  # point-hypothesis distances computed at once (8 MB)
+# Fewer depths than this and a frame's own plane fit is not trusted (a frame before the
+# release mostly hidden by the robot's arm): its heights are taken from another frame's plane.
+MIN_PLANE_PIXELS = 500
 
 
 class PlaneRemovalParams(ParamsModel):

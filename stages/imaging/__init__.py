@@ -20,7 +20,8 @@ EPISODES, FEATURES, MODES = str(TEMPLATE.episodes_dir), str(TEMPLATE.features), 
 PREPROCESS_DEPS = (EPISODES, FEATURES, MODES)
 # The scene is rebuilt with simulate's physics; the task's own camera and plane removal.
 RENDER_KEYS = ("render", "simulate.seed", "simulate.physics", "tasks.{task}.render")
-PREPROCESS_KEYS = ("preprocess", "tasks.{task}.preprocess")
+PREPROCESS_KEYS = ("preprocess", "tasks.{task}.preprocess", "simulate.seed")
+SPLIT_KEYS = ("train.validation_share", "train.split_seed")
 
 STAGES = (
     StageSpec(
@@ -38,7 +39,7 @@ STAGES = (
     StageSpec(
         "render_robust", "the validation episodes from other views with other noise", "stages.imaging.robust:run_render",
         dvc=(DvcStage(over="placement",
-                      params=(*RENDER_KEYS, "evaluate.robust_seed", "train.validation_share", "train.split_seed"),
+                      params=(*RENDER_KEYS, "evaluate.robust_seed", *SPLIT_KEYS),
                       deps=(EPISODES, "assets/ycb"), outs=(Output(str(TEMPLATE.depth_robust_dir)),),
                       note="The second synthetic test set: the validation episodes from other views, other noise."),),
     ),
@@ -47,5 +48,18 @@ STAGES = (
         dvc=(DvcStage(over="placement", params=PREPROCESS_KEYS,
                       deps=(str(TEMPLATE.depth_robust_dir), *PREPROCESS_DEPS),
                       outs=(Output(str(TEMPLATE.preprocessed_robust_dir)),)),),
+    ),
+    StageSpec(
+        "render_shifts", "the validation episodes through every family of the robustness suite",
+        "stages.imaging.suite:run_render",
+        dvc=(DvcStage(over="placement", params=(*RENDER_KEYS, "evaluate.shifts", *SPLIT_KEYS),
+                      deps=(EPISODES, "assets/ycb"), outs=(Output(str(TEMPLATE.suite_depth_dir)),),
+                      note="The robustness suite (evaluate.shifts): the validation episodes, one sensor shift a family."),),
+    ),
+    StageSpec(
+        "preprocess_shifts", "network inputs of every family of the robustness suite", "stages.imaging.suite:run_preprocess",
+        dvc=(DvcStage(over="placement", params=(*PREPROCESS_KEYS, "evaluate.shifts"),
+                      deps=(str(TEMPLATE.suite_depth_dir), *PREPROCESS_DEPS),
+                      outs=(Output(str(TEMPLATE.suite_preprocessed_dir)),)),),
     ),
 )

@@ -6,13 +6,37 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from pipeline.params import Section
+from pipeline.params import FloatRange, Section
 from stages.depth.bitmap import BitmapParams
 from stages.depth.camera import Intrinsics
 from stages.depth.kinect_params import KinectParams
 from stages.depth.planes import PlaneRemovalParams
 from stages.depth.sobel import INPUT_CHANNELS, SOBEL_INPUT, Channel
 from stages.depth.viewpoint import ViewpointParams
+
+
+class RandomiseParams(Section):
+    """``render.randomise``: the sensor drawn anew for every episode of the training render
+    (:mod:`stages.imaging.measurement`), so that the models do not learn one sensor's quirks.
+
+    Off: every frame through the Kinect model as ``render.kinect`` sets it, the frame before
+    from the same pose. The robustness suite's frames are never randomised.
+    """
+
+    enabled: bool = Field(True, description="draw the sensor per episode within the ranges below")
+    sigma_scale: FloatRange(0.0, 10.0) = (0.6, 1.8)  # x the Kinect model's axial noise (sigma_z0_m, sigma_z_quad_m)
+    regional_sigma_px: FloatRange(0.0, 1.0) = (0.0, 0.08)  # its low-frequency regional field, disparity px
+    lateral_sigma_px: FloatRange(0.0, 5.0) = (0.4, 1.2)  # its lateral jitter, px
+    dropout_prob: FloatRange(0.0, 1.0) = (0.3, 0.8)  # its edge dropout; thin-structure dropout 1.6 x this, at most 1
+    calibration_scale_share: float = Field(0.03, ge=0.0, le=0.2, description="each frame's depth x U[1 - s, 1 + s]")
+    calibration_offset_m: float = Field(0.01, ge=0.0, le=0.1, description="each frame's depth + U[-o, o], metres")
+    camera_motion_translation_m: float = Field(0.015, ge=0.0, le=0.5,
+                                               description="the frame before taken up to this far off along each axis")
+    camera_motion_rotation_deg: float = Field(1.5, ge=0.0, le=30.0, description="and turned up to this about each axis")
+    occluder_prob: float = Field(0.5, ge=0.0, le=1.0, description="share of frames before with the gripper and arm in view")
+    gripper_side_m: FloatRange(0.0, 1.0) = (0.06, 0.14)  # each side of the gripper box, metres
+    arm_width_m: FloatRange(0.0, 1.0) = (0.05, 0.1)  # the arm link's square section, metres
+    arm_length_m: FloatRange(0.0, 5.0) = (0.2, 0.8)  # the forearm's length from the wrist, metres
 
 
 class RenderParams(Section):
@@ -24,6 +48,7 @@ class RenderParams(Section):
     intrinsics: Intrinsics = Intrinsics()
     viewpoint: ViewpointParams = ViewpointParams()
     kinect: KinectParams = KinectParams()
+    randomise: RandomiseParams = RandomiseParams()
     # 1.2 cm rather than 2: the container's inner floor is 2 cm above the ground, and the
     # noise sigma near the container (1-1.8 m) is 2-5 mm. The ground holds most of the valid
     # points, so 100 RANSAC hypotheses on 3000 points rarely miss it before the refits.
@@ -46,12 +71,33 @@ class RenderParams(Section):
         return self
 
 
+class BeliefRandomiseParams(Section):
+    """``preprocess.randomise``: what the preprocessing believes about each training frame, drawn
+    off the truth (:mod:`stages.depth.shifts`): the container pose its crop and
+    ``container_distance`` use, and the camera intrinsics it back-projects with. The
+    robustness suite's frames are never randomised."""
+
+    enabled: bool = Field(True, description="draw the beliefs per episode within the bounds below")
+    container_position_m: float = Field(0.015, ge=0.0, le=0.5, description="up to this off in world x and y, metres")
+    container_yaw_deg: float = Field(3.0, ge=0.0, le=45.0, description="up to this off in yaw, degrees")
+    focal_share: float = Field(0.02, ge=0.0, le=0.3, description="fx, fy x U[1 - f, 1 + f]")
+    principal_px: float = Field(5.0, ge=0.0, le=100.0, description="cx, cy + U[-c, c], pixels")
+
+
 class PreprocessParams(Section):
     """``preprocess``: the bitmap and crop, and the input channels written, for every task (a
     task's own: ``tasks.<task>.preprocess``, :class:`stages.tasks.settings.PreprocessSettings`)."""
 
     bitmap: BitmapParams = BitmapParams()
     channels: tuple[Channel, ...] = Field(SOBEL_INPUT, description="input channels of every task (stages/depth/sobel.py)")
+    heights: Literal["plane", "pose"] = Field(
+        "plane", description="plane: heights above the ground plane fitted in each frame itself; pose: from the "
+                             "camera's known pose (privileged: a real camera's pose is an estimate)")
+    plane_fit: PlaneRemovalParams = PlaneRemovalParams(distance_threshold_m=0.012, iterations=100, max_fit_points=3000)
+    register_before: Literal["ecc", "none"] = Field(
+        "ecc", description="ecc: the frame before aligned to the frame after (stages/depth/registration.py) before "
+                           "the change channel; none: taken as it is")
+    randomise: BeliefRandomiseParams = BeliefRandomiseParams()
 
     @model_validator(mode="after")
     def _distinct(self) -> "PreprocessParams":

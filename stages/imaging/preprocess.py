@@ -43,7 +43,7 @@ from pipeline.atomic import staged_dir, write_bytes_atomic
 from pipeline.errors import ConfigError, InputError, SchemaError
 from pipeline.params import params_hash
 from pipeline.provenance import Provenance, file_digest
-from pipeline.runner import Shard, run_shards
+from pipeline.runner import Shard, episode_rng, run_shards
 from pipeline.stage import StageContext
 from schemas.depth import (
     CLASS_BACKGROUND,
@@ -59,18 +59,23 @@ from schemas.depth import (
     PREPROCESSED_V1,
 )
 from schemas.modes import MODES_V1
-from stages.depth.bitmap import BitmapParams, crop_around, cut, intensity_from_mm, resize
+from stages.depth.bitmap import BitmapParams, crop_around, cut, intensity_from_mm, plane_reference, resize
+from stages.depth.camera import Intrinsics
 from stages.depth.container_frame import (
     BOX_COLUMNS,
     CONTAINER_DISTANCE,
     ContainerBox,
     bitmap_channels,
     container_distance,
+    outer_box_px,
     with_container_distance,
 )
+from stages.depth.planes import MIN_PLANE_PIXELS, PlaneRemovalParams, fit_plane
+from stages.depth.registration import align_before
+from stages.depth.shifts import ContainerPoseShift, IntrinsicsShift, believed_box, believed_intrinsics
 from stages.depth.sobel import NEEDS_BEFORE, SOBEL_INPUT, network_channels
 from stages.imaging.depth_mcap import parquet_bytes, worker_setup
-from stages.imaging.params import PreprocessParams
+from stages.imaging.params import BeliefRandomiseParams, PreprocessParams
 from stages.tasks import TASKS
 
 STAGE = "preprocess"
@@ -88,7 +93,7 @@ class DepthShard(Shard):
     name: str = ""
     data: bytes = b""
     classes: tuple = ()  # ((episode, (class of object 0, ...)), ...)
-    boxes: tuple = ()  # ((episode, ContainerBox), ...) when a channel needs the container's box
+    boxes: tuple = ()  # ((episode, (ContainerBox, wall m)), ...) when a channel or a belief needs the container's box
 
     def describe(self) -> str:
         return f"shard {self.index} ({self.name})"
@@ -117,9 +122,54 @@ def placement_modes(paths, task) -> tuple[dict[tuple[int, int], str], list[str],
     return modes, list(FALLBACK_CLASSES), "features.parquet success (no modes/modes.parquet yet)", inputs
 
 
-def preprocess_frame(frame: dict, depth_mm: np.ndarray, mask: np.ndarray, lut: np.ndarray,
-                     bitmap: BitmapParams, channels: tuple[str, ...] = SOBEL_INPUT,
-                     before_mm: np.ndarray | None = None, box: ContainerBox | None = None) -> dict:
+@dataclass(frozen=True)
+class Preprocessing:
+    """How a task's frames become network inputs: everything a worker needs besides the frames.
+
+    Attributes:
+        bitmap: The bitmap and crop of the task.
+        channels: The input channels to compute (:data:`stages.depth.sobel.INPUT_CHANNELS`).
+        heights: ``plane`` (above each frame's own fitted ground plane) or ``pose`` (from the
+            camera's known pose).
+        plane_fit: The ground-plane fit, where a frame has no fitted plane of its own.
+        register_before: ``ecc`` (the frame before aligned to the frame after) or ``none``.
+        beliefs: What the preprocessing believes off the truth: the training randomisation's
+            bounds, one robustness-suite shift, or None (the truth).
+        stream, seed: The generator of those beliefs: ``episode_rng(seed, stream, episode)``.
+    """
+
+    bitmap: BitmapParams
+    channels: tuple[str, ...] = SOBEL_INPUT
+    heights: str = "pose"
+    plane_fit: PlaneRemovalParams = PlaneRemovalParams()
+    register_before: str = "none"
+    beliefs: BeliefRandomiseParams | ContainerPoseShift | IntrinsicsShift | None = None
+    stream: str = ""
+    seed: int = 0
+
+    def believed(self, episode: int, box: ContainerBox, intrinsics: Intrinsics) -> tuple[ContainerBox, Intrinsics]:
+        """The container box and intrinsics the preprocessing uses for ``episode`` (draws: the
+        box's x, y, yaw, then fx, fy, cx, cy)."""
+        beliefs = self.beliefs
+        if beliefs is None or (isinstance(beliefs, BeliefRandomiseParams) and not beliefs.enabled):
+            return box, intrinsics
+        rng = episode_rng(self.seed, self.stream, episode)
+        if isinstance(beliefs, BeliefRandomiseParams):
+            box = believed_box(box, beliefs.container_position_m, beliefs.container_yaw_deg, rng)
+            return box, believed_intrinsics(intrinsics, beliefs.focal_share, beliefs.principal_px, rng)
+        if isinstance(beliefs, ContainerPoseShift):
+            return believed_box(box, beliefs.position_m, beliefs.yaw_deg, rng), intrinsics
+        return box, believed_intrinsics(intrinsics, beliefs.focal_share, beliefs.principal_px, rng)
+
+
+def _metres(depth_mm: np.ndarray) -> np.ndarray:
+    depth = depth_mm.astype(np.float32) * np.float32(1e-3)
+    depth[depth_mm == 0] = np.nan
+    return depth
+
+
+def preprocess_frame(frame: dict, depth_mm: np.ndarray, mask: np.ndarray, lut: np.ndarray, prep: Preprocessing,
+                     before_mm: np.ndarray | None = None, box: ContainerBox | None = None, wall_m: float = 0.0) -> dict:
     """Inputs and targets of one ``ok`` frame.
 
     Args:
@@ -127,33 +177,60 @@ def preprocess_frame(frame: dict, depth_mm: np.ndarray, mask: np.ndarray, lut: n
         depth_mm: Its (height, width) uint16 depth in millimetres, 0 = none.
         mask: Its (height, width) uint8 instance mask.
         lut: (256,) uint8 instance id -> class index of this episode.
-        bitmap: The bitmap and crop parameters of the frame's task.
-        channels: The input channels to compute (:data:`stages.depth.sobel.INPUT_CHANNELS`).
+        prep: How the task's frames become inputs (:class:`Preprocessing`).
         before_mm: The frame's depth just before the release (same layout as ``depth_mm``),
             for the ``change`` channel.
-        box: The container's inner box, for the ``container_distance`` channel.
+        box, wall_m: The container's inner box and its wall thickness, for the
+            ``container_distance`` channel and for a crop from believed values.
 
     Returns:
         The columns of :data:`PREPROCESSED_V1` except the image-level target.
     """
-    crop = crop_around((frame["container_u_min_px"], frame["container_v_min_px"],
-                        frame["container_u_max_px"], frame["container_v_max_px"]), bitmap)
+    bitmap, channels = prep.bitmap, prep.channels
     world_to_camera = np.asarray(frame["world_to_camera"], dtype=np.float64).reshape(4, 4)
     camera_to_world = np.eye(4)  # the rigid inverse: [R^T, -R^T t]
     camera_to_world[:3, :3] = world_to_camera[:3, :3].T
     camera_to_world[:3, 3] = -world_to_camera[:3, :3].T @ world_to_camera[:3, 3]
-    def bitmap_of(depth: np.ndarray) -> np.ndarray:
-        image = intensity_from_mm(cut(depth, crop), camera_to_world, frame["fx"], frame["fy"], frame["cx"], frame["cy"],
-                                  (crop.u, crop.v), bitmap)
+    intrinsics = Intrinsics(width=frame["width"], height=frame["height"], fx=frame["fx"], fy=frame["fy"],
+                            cx=frame["cx"], cy=frame["cy"])
+    box_px = (frame["container_u_min_px"], frame["container_v_min_px"], frame["container_u_max_px"],
+              frame["container_v_max_px"])
+    if box is not None and prep.beliefs is not None:
+        seen, believed = prep.believed(frame["episode"], box, intrinsics)
+        if (seen, believed) != (box, intrinsics):
+            box, intrinsics = seen, believed
+            box_px = outer_box_px(box, wall_m, camera_to_world[:3, :3], camera_to_world[:3, 3], intrinsics)
+    crop = crop_around(box_px, bitmap)
+    fx, fy, cx, cy = intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy
+
+    def reference(depth: np.ndarray, stored: bool, fallback: np.ndarray | None = None) -> np.ndarray:
+        """The tabletop the heights are measured from (``fallback``: where the frame has too
+        few depths of its own for a plane fit, as a frame before mostly hidden by the arm)."""
+        if prep.heights == "pose":
+            return camera_to_world
+        if stored and frame.get("plane_a") is not None:
+            return plane_reference(tuple(frame[f"plane_{k}"] for k in "abcd"))
+        metres = _metres(depth)
+        if fallback is not None and np.count_nonzero(np.isfinite(metres)) < MIN_PLANE_PIXELS:
+            return fallback
+        return plane_reference(fit_plane(metres, intrinsics, prep.plane_fit))
+
+    def bitmap_of(depth: np.ndarray, tabletop: np.ndarray) -> np.ndarray:
+        image = intensity_from_mm(cut(depth, crop), tabletop, fx, fy, cx, cy, (crop.u, crop.v), bitmap)
         return resize(image, bitmap)
 
-    before = bitmap_of(before_mm) if NEEDS_BEFORE in channels and before_mm is not None else None
-    inputs = network_channels(bitmap_of(depth_mm), bitmap.bit_depth, bitmap_channels(channels), before)
+    tabletop = reference(depth_mm, stored=True)
+    after = bitmap_of(depth_mm, tabletop)
+    before = None
+    if NEEDS_BEFORE in channels and before_mm is not None:
+        before = bitmap_of(before_mm, reference(before_mm, stored=False, fallback=tabletop))
+        if prep.register_before == "ecc":
+            before = align_before(after, before)
+    inputs = network_channels(after, bitmap.bit_depth, bitmap_channels(channels), before)
     if CONTAINER_DISTANCE in channels:
         if box is None:
             raise InputError(f"channel {CONTAINER_DISTANCE!r} of episode {frame['episode']}: no container box given")
-        distance = container_distance(cut(depth_mm, crop), camera_to_world, frame["fx"], frame["fy"], frame["cx"],
-                                      frame["cy"], (crop.u, crop.v), box)
+        distance = container_distance(cut(depth_mm, crop), camera_to_world, fx, fy, cx, cy, (crop.u, crop.v), box)
         inputs = with_container_distance(inputs, channels, resize(distance, bitmap))
     mode_map = resize(cv2.LUT(cut(mask, crop), lut), bitmap, labels=True)
     return {
@@ -166,16 +243,18 @@ def preprocess_frame(frame: dict, depth_mm: np.ndarray, mask: np.ndarray, lut: n
     }
 
 
-def container_boxes(episodes_table: Path) -> dict[int, ContainerBox]:
-    """Episode -> its container's inner box, from the simulation's episodes table."""
+def container_boxes(episodes_table: Path) -> dict[int, tuple[ContainerBox, float]]:
+    """Episode -> its container's inner box and wall thickness (m), from the simulation's episodes table."""
     if not episodes_table.exists():
-        raise SchemaError(f"{episodes_table}: not found; channel {CONTAINER_DISTANCE!r} reads the container's box from it")
-    columns = ["episode", *BOX_COLUMNS]
+        raise SchemaError(f"{episodes_table}: not found; the container's box (channel {CONTAINER_DISTANCE!r}, a "
+                          "believed crop) is read from it")
+    columns = ["episode", *BOX_COLUMNS, "wall_thickness_m"]
     names = pq.read_schema(episodes_table).names
     missing = [c for c in columns if c not in names]
     if missing:
-        raise SchemaError(f"{episodes_table}: channel {CONTAINER_DISTANCE!r} needs the columns {missing}")
-    return {r["episode"]: ContainerBox.from_row(r) for r in pq.read_table(episodes_table, columns=columns).to_pylist()}
+        raise SchemaError(f"{episodes_table}: the container's box needs the columns {missing}")
+    return {r["episode"]: (ContainerBox.from_row(r), r["wall_thickness_m"])
+            for r in pq.read_table(episodes_table, columns=columns).to_pylist()}
 
 
 def _lut(object_classes: tuple[int, ...]) -> np.ndarray:
@@ -188,8 +267,8 @@ def _lut(object_classes: tuple[int, ...]) -> np.ndarray:
     return lut
 
 
-def preprocess_shard(shard: DepthShard, bitmap: BitmapParams, channels: tuple[str, ...],
-                     class_names: tuple[str, ...], provenance: Provenance) -> tuple[bytes, dict[str, Any]]:
+def preprocess_shard(shard: DepthShard, prep: Preprocessing, class_names: tuple[str, ...],
+                     provenance: Provenance) -> tuple[bytes, dict[str, Any]]:
     """Preprocess one frames file on a worker: its Parquet bytes and its counts."""
     worker_setup()  # one OpenCV thread; malloc fit for image-sized arrays
     table = pq.read_table(pa.BufferReader(shard.data))
@@ -207,8 +286,8 @@ def preprocess_shard(shard: DepthShard, bitmap: BitmapParams, channels: tuple[st
         if frame["flag"] != FLAG_OK:
             continue
         object_classes = classes.get(frame["episode"], ())
-        record = preprocess_frame(frame, depth_mm, mask, _lut(object_classes), bitmap, channels, before_mm,
-                                  boxes.get(frame["episode"]))
+        box, wall = boxes.get(frame["episode"], (None, 0.0))
+        record = preprocess_frame(frame, depth_mm, mask, _lut(object_classes), prep, before_mm, box, wall)
         # The image has a class when exactly one of its objects is judged: the cuboid in
         # cuboid_placement_single, the released object among unjudged clutter or a stack.
         judged = [c for c in object_classes if c != CLASS_IGNORE]
@@ -222,7 +301,7 @@ def preprocess_shard(shard: DepthShard, bitmap: BitmapParams, channels: tuple[st
 
 
 def _depth_shards(files: list[Path], modes: dict, class_index: dict[str, int],
-                  boxes: dict[int, ContainerBox] | None = None) -> list[DepthShard]:
+                  boxes: dict[int, tuple[ContainerBox, float]] | None = None) -> list[DepthShard]:
     """One shard per frames file, with the class of every object of its episodes (and their container boxes)."""
     shards, start = [], 0
     for i, path in enumerate(files):
@@ -241,13 +320,29 @@ def run(ctx: StageContext) -> dict[str, Any]:
     return preprocess_from(ctx, ctx.paths.depth_dir, ctx.paths.preprocessed_dir)
 
 
-def preprocess_from(ctx: StageContext, depth_dir: Path, out_dir: Path) -> dict[str, Any]:
-    """Preprocess the depth shards in ``depth_dir`` of ``ctx.task`` into ``out_dir``."""
+def preparation(ctx: StageContext, beliefs: Any = "randomise", stream: str | None = None) -> Preprocessing:
+    """How ``ctx.task``'s frames become inputs: the task's channels, bitmap, height reference and
+    registration, and the beliefs ``preprocess.randomise`` draws (or ``beliefs``: one suite
+    shift, or None, on the generator ``stream``)."""
+    params: PreprocessParams = ctx.params.preprocess
+    own = ctx.task_params.preprocess
+    if beliefs == "randomise":
+        beliefs, stream = params.randomise, f"{ctx.task}.beliefs"
+    return Preprocessing(own.bitmap_within(params.bitmap, ctx.task), own.channels_or(params.channels), params.heights,
+                         params.plane_fit, params.register_before, beliefs, stream or "", ctx.params.simulate.seed)
+
+
+def preprocess_from(ctx: StageContext, depth_dir: Path, out_dir: Path, prep: Preprocessing | None = None,
+                    stage: str = STAGE, hash_extra: dict | None = None) -> dict[str, Any]:
+    """Preprocess the depth shards in ``depth_dir`` of ``ctx.task`` into ``out_dir`` (``prep``: as
+    :func:`preparation` makes it by default; ``stage`` and ``hash_extra``: the provenance's stage
+    and what else its params hash covers)."""
     task = TASKS.get(ctx.task)
     params: PreprocessParams = ctx.params.preprocess
     own = ctx.task_params.preprocess
     paths = ctx.paths
-    channels = own.channels_or(params.channels)
+    prep = prep or preparation(ctx)
+    channels = prep.channels
     if NEEDS_BEFORE in channels and task.scene_before_release is None:
         raise ConfigError(f"tasks.{ctx.task}.preprocess.channels: {NEEDS_BEFORE!r} needs a frame from before the release, "
                           f"and {ctx.task} renders none (tasks with one: the YCB tasks)")
@@ -258,22 +353,24 @@ def preprocess_from(ctx: StageContext, depth_dir: Path, out_dir: Path) -> dict[s
     class_names = ("background", "container", *names)
     class_index = {name: CLASS_FIRST_MODE + i for i, name in enumerate(names)}
     boxes = None
-    if CONTAINER_DISTANCE in channels:
+    believes = prep.beliefs is not None and not (isinstance(prep.beliefs, BeliefRandomiseParams) and not prep.beliefs.enabled)
+    if CONTAINER_DISTANCE in channels or believes:
         boxes = container_boxes(paths.episodes_table)
         inputs[paths.episodes_table] = file_digest(paths.episodes_table)
     shards = _depth_shards(files, modes, class_index, boxes)
     # sha256 of the bytes already read: what file_digest would compute, without a second read.
     inputs.update({depth_dir / s.name: hashlib.sha256(s.data).hexdigest() for s in shards})
-    provenance = Provenance(schema="", schema_version=0, stage=STAGE, params_hash=params_hash(params, own),
+    hashed = (params, own) if hash_extra is None else (params, own, hash_extra)
+    provenance = Provenance(schema="", schema_version=0, stage=stage, params_hash=params_hash(*hashed),
                             inputs={str(p.relative_to(ctx.root)): d for p, d in inputs.items()})
-    bitmap = own.bitmap_within(params.bitmap, ctx.task)
-    work = functools.partial(preprocess_shard, bitmap=bitmap, channels=channels, class_names=class_names,
-                             provenance=provenance)
+    bitmap = prep.bitmap
+    work = functools.partial(preprocess_shard, prep=prep, class_names=class_names, provenance=provenance)
     flags: Counter = Counter()
     images = labelled = 0
     valid: list[float] = []
     with staged_dir(out_dir) as out:
-        for shard, (data, counts) in run_shards(work, shards, ctx.runner, f"preprocess {ctx.task}", ctx.console):
+        label = f"{stage} {ctx.task}" + (f" {out_dir.name}" if stage != STAGE else "")
+        for shard, (data, counts) in run_shards(work, shards, ctx.runner, label, ctx.console):
             write_bytes_atomic(out / f"shard-{shard.index:05d}.parquet", data)
             flags.update(counts["flags"])
             images += counts["images"]

@@ -49,12 +49,14 @@ from schemas.depth import (
     FRAMES_V2,
     MASK_CONTAINER,
 )
-from stages.depth.camera import Intrinsics, project
-from stages.depth.kinect import simulate_kinect
+from stages.depth.camera import Intrinsics
+from stages.depth.container_frame import ContainerBox, outer_box_px
 from stages.depth.planes import PlaneRemovalParams, remove_ground_plane
-from stages.depth.raycast import geom_labels, raycast
-from stages.depth.viewpoint import Viewpoint, ViewpointParams, geom_containing, sample_viewpoint
+from stages.depth.raycast import RayCast, geom_labels, raycast
+from stages.depth.shifts import Shift, box_depth, occluder_boxes
+from stages.depth.viewpoint import CameraPose, Viewpoint, ViewpointParams, geom_containing, sample_viewpoint
 from stages.imaging.depth_mcap import FrameView, frames_shard, parquet_bytes, worker_setup
+from stages.imaging.measurement import Measurement, draw_measurement, measure
 from stages.imaging.params import RenderParams
 from stages.tasks import TASKS
 from stages.tasks.base import RenderScene, Task
@@ -82,18 +84,8 @@ def container_box_px(episode: dict, viewpoint: Viewpoint, intr: Intrinsics) -> t
 
     The whole image when a corner lies behind the camera.
     """
-    c, s = math.cos(episode["container_yaw_rad"]), math.sin(episode["container_yaw_rad"])
-    hx = episode["container_inner_x_m"] / 2 + episode["wall_thickness_m"]
-    hy = episode["container_inner_y_m"] / 2 + episode["wall_thickness_m"]
-    top = episode["wall_thickness_m"] + episode["container_height_m"]
-    local = np.array([[sx * hx, sy * hy, z] for sx in (-1, 1) for sy in (-1, 1) for z in (0.0, top)])
-    world = local @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-    world[:, :2] += (episode["container_x_m"], episode["container_y_m"])
-    pose = viewpoint.pose
-    uv, z = project((world - pose.position) @ pose.rotation, intr)
-    if np.any(z <= 0):
-        return (0.0, 0.0, float(intr.width - 1), float(intr.height - 1))
-    return (float(uv[:, 0].min()), float(uv[:, 1].min()), float(uv[:, 0].max()), float(uv[:, 1].max()))
+    return outer_box_px(ContainerBox.from_row(episode), episode["wall_thickness_m"], viewpoint.pose.rotation,
+                        viewpoint.pose.position, intr)
 
 
 def millimetres(depth_m: np.ndarray) -> np.ndarray:
@@ -121,16 +113,36 @@ def scene_for_render(task: Task, episode: dict, objects: list[dict], physics: An
     return RenderScene(model, data, geom_labels(model), functools.partial(pose_at_rest, model, data))
 
 
-def before_release_depth(task, scene: RenderScene, objects, view, params: RenderParams, plane: PlaneRemovalParams,
-                         rng: np.random.Generator) -> np.ndarray:
-    """Depth (m, NaN = none) of the same view just before the release: the settled scene the
-    camera saw before the placement, with its own sensor noise (``rng``), and the ground
-    plane removed as in the frame after. Leaves ``scene`` posed as before the release.
+def _cast(scene: RenderScene, pose: CameraPose, params: RenderParams, casts: dict | None, frame: str) -> RayCast:
+    """The ray cast of ``scene`` from ``pose``, kept in ``casts`` (when given) under the frame's
+    name and the pose: the robustness suite measures one cast through every family's sensor."""
+    key = (frame, pose.rotation.tobytes(), np.asarray(pose.position, dtype=np.float64).tobytes())
+    if casts is not None and key in casts:
+        return casts[key]
+    cast = raycast(scene.model, scene.data, pose, params.intrinsics, params.max_depth_m, params.raycast_step_px,
+                   scene.labels, params.raycaster)
+    if casts is not None:
+        casts[key] = cast
+    return cast
+
+
+def before_release_depth(task, scene: RenderScene, episode: dict, objects, view, params: RenderParams,
+                         plane: PlaneRemovalParams, measurement: Measurement, rng: np.random.Generator,
+                         casts: dict | None = None) -> np.ndarray:
+    """Depth (m, NaN = none) of the view just before the release: the settled scene the camera
+    saw before the placement, from the measurement's pose for that frame, with the gripper and
+    arm where the measurement has them (the task's ``release_point``), its own sensor noise
+    (``rng``) and calibration, and the ground plane removed as in the frame after. Leaves
+    ``scene`` posed as before the release.
     """
     scene.pose(task.scene_before_release(list(objects)))
-    cast = raycast(scene.model, scene.data, view.pose, params.intrinsics, params.max_depth_m, params.raycast_step_px,
-                   scene.labels, params.raycaster)
-    measured = simulate_kinect(cast.depth_m, params.intrinsics, params.kinect, rng)
+    pose = measurement.before_pose(view.pose)
+    ideal = _cast(scene, pose, params, casts, "before").depth_m
+    if measurement.occluder is not None and task.release_point is not None:
+        arm = box_depth(pose, params.intrinsics, occluder_boxes(task.release_point(episode, list(objects)),
+                                                                 measurement.occluder, pose.position))
+        ideal = np.where(np.isfinite(ideal), np.minimum(ideal, arm), np.where(np.isfinite(arm), arm, ideal))
+    measured = measure(ideal, params.intrinsics, measurement, measurement.before_calibration, rng)
     return remove_ground_plane(measured, params.intrinsics, plane).depth_m
 
 
@@ -148,7 +160,8 @@ class TaskCamera:
 
 
 def render_frame(task_name: str, episode: dict, objects: tuple, physics: Any, params: RenderParams,
-                 camera: TaskCamera, seed: int) -> tuple[dict, FrameView]:
+                 camera: TaskCamera, seed: int, measurement: Measurement | None = None,
+                 casts: dict | None = None) -> tuple[dict, FrameView]:
     """One episode's frame: its table row (:data:`FRAMES_V2`) and its MCAP view.
 
     Flags, in the order they are checked: ``camera_inside_object`` (the sampled camera
@@ -167,8 +180,13 @@ def render_frame(task_name: str, episode: dict, objects: tuple, physics: Any, pa
         params: The ``render`` section.
         camera: The task's viewpoint ranges and plane removal (:class:`TaskCamera`).
         seed: The global seed (``simulate.seed``).
+        measurement: The sensor and the differences between the two frames
+            (:mod:`stages.imaging.measurement`); None: the Kinect model as ``params`` sets it.
+        casts: The episode's ray casts so far, reused and extended (one scene measured
+            through several sensors); None: cast anew.
     """
     intr = params.intrinsics
+    measurement = measurement or Measurement(params.kinect)
     index = int(episode["episode"])
     task = TASKS.get(task_name)
     scene = scene_for_render(task, episode, list(objects), physics)
@@ -185,10 +203,10 @@ def render_frame(task_name: str, episode: dict, objects: tuple, physics: Any, pa
         flag = FLAG_CAMERA_INSIDE
     else:
         labels = scene.labels
-        cast = raycast(scene.model, scene.data, view.pose, intr, params.max_depth_m, params.raycast_step_px, labels,
-                       params.raycaster)
+        cast = _cast(scene, view.pose, params, casts, "after")
         mask = cast.mask
-        measured = simulate_kinect(cast.depth_m, intr, params.kinect, episode_rng(seed, f"{stream}.kinect", index))
+        measured = measure(cast.depth_m, intr, measurement, measurement.after_calibration,
+                           episode_rng(seed, f"{stream}.kinect", index))
         if np.count_nonzero(np.isfinite(measured)) < params.min_valid_pixels:
             flag = FLAG_SEES_NOTHING
         else:
@@ -199,8 +217,8 @@ def render_frame(task_name: str, episode: dict, objects: tuple, physics: Any, pa
             flag = FLAG_NO_CONTAINER if missed else FLAG_OK
     before_mm = None
     if task.scene_before_release is not None and flag != FLAG_CAMERA_INSIDE:
-        before_mm = millimetres(before_release_depth(task, scene, objects, view, params, plane,
-                                                     episode_rng(seed, f"{stream}.kinect.before", index)))
+        before_mm = millimetres(before_release_depth(task, scene, episode, objects, view, params, plane, measurement,
+                                                     episode_rng(seed, f"{stream}.kinect.before", index), casts))
     depth_mm = millimetres(depth)
     true_normal = view.pose.rotation[2]  # world up in the camera frame: the third row of R
     error = None if fitted is None else math.degrees(math.acos(min(1.0, abs(float(np.dot(fitted[:3], true_normal))))))
@@ -223,13 +241,27 @@ def render_frame(task_name: str, episode: dict, objects: tuple, physics: Any, pa
     return row, FrameView(index, flag, depth_mm, mask, view.pose, before_mm)
 
 
+def episode_measurement(task_name: str, index: int, params: RenderParams, seed: int,
+                        shift: tuple[str, Shift] | None = None) -> Measurement:
+    """The measurement of episode ``index``: randomised as ``params.randomise`` says (stream
+    ``<task>[.<render seed>].measurement``), or one named suite shift (stream ``...shift.<name>``)."""
+    stream = task_name if params.seed == 0 else f"{task_name}.{params.seed}"
+    if shift is not None:
+        name, family = shift
+        return draw_measurement(params.kinect, None, family, episode_rng(seed, f"{stream}.shift.{name}", index))
+    if not params.randomise.enabled:
+        return Measurement(params.kinect)
+    return draw_measurement(params.kinect, params.randomise, None, episode_rng(seed, f"{stream}.measurement", index))
+
+
 def render_shard(shard: FrameShard, task_name: str, params: RenderParams, camera: TaskCamera, physics: Any,
                  seed: int, provenance: Provenance) -> tuple[bytes, bytes, pa.Table]:
     """Render one shard on a dask worker: its Parquet bytes, MCAP bytes and summary columns."""
     worker_setup()  # one OpenCV thread; malloc fit for image-sized arrays
     rows, views = [], []
     for episode, objects in zip(shard.episode_rows, shard.object_rows):
-        row, view = render_frame(task_name, episode, objects, physics, params, camera, seed)
+        measurement = episode_measurement(task_name, int(episode["episode"]), params, seed)
+        row, view = render_frame(task_name, episode, objects, physics, params, camera, seed, measurement)
         rows.append(row)
         views.append(view)
     table = pa.Table.from_pylist(rows, schema=FRAMES_V2.arrow())
@@ -255,10 +287,11 @@ def run(ctx: StageContext) -> dict[str, Any]:
     return render_into(ctx, ctx.params.render, ctx.paths.depth_dir)
 
 
-def render_into(ctx: StageContext, params: RenderParams, out_dir, keep_episodes=None) -> dict[str, Any]:
-    """Render the 'ok' episodes of ``ctx.task`` (only ``keep_episodes`` when given) into ``out_dir``."""
+def episode_shards(ctx: StageContext, params: RenderParams, keep_episodes=None,
+                   stage: str = STAGE) -> tuple[list[FrameShard], Provenance, int]:
+    """The frame shards of ``ctx.task``'s 'ok' episodes (only ``keep_episodes`` when given), the
+    provenance of what is rendered from them and the number of episodes read."""
     task = TASKS.get(ctx.task)
-    seed = ctx.params.simulate.seed
     paths = ctx.paths
     episodes = read_parquet(paths.episodes_table, task.episode_schema)
     objects = read_parquet(paths.objects_table, task.object_schema)
@@ -266,21 +299,27 @@ def render_into(ctx: StageContext, params: RenderParams, out_dir, keep_episodes=
         kept = pa.array(sorted(keep_episodes), pa.int64())
         episodes = episodes.filter(pc.is_in(episodes.column("episode"), kept))
         objects = objects.filter(pc.is_in(objects.column("episode"), kept))
-    own = ctx.task_params.render
     provenance = Provenance(
-        schema="", schema_version=0, stage=STAGE, params_hash=params_hash(params, own, {"seed": seed}),
+        schema="", schema_version=0, stage=stage,
+        params_hash=params_hash(params, ctx.task_params.render, {"seed": ctx.params.simulate.seed}),
         inputs={str(p.relative_to(ctx.root)): file_digest(p) for p in (paths.episodes_table, paths.objects_table)},
     )
-    shards = _shards(episodes, objects, params.shard_episodes)
+    return _shards(episodes, objects, params.shard_episodes), provenance, len(episodes)
+
+
+def render_into(ctx: StageContext, params: RenderParams, out_dir, keep_episodes=None) -> dict[str, Any]:
+    """Render the 'ok' episodes of ``ctx.task`` (only ``keep_episodes`` when given) into ``out_dir``."""
+    shards, provenance, n_episodes = episode_shards(ctx, params, keep_episodes)
+    own = ctx.task_params.render
     work = functools.partial(render_shard, task_name=ctx.task, params=params, camera=TaskCamera.of(params, own, ctx.task),
-                             physics=ctx.params.simulate.physics, seed=seed, provenance=provenance)
+                             physics=ctx.params.simulate.physics, seed=ctx.params.simulate.seed, provenance=provenance)
     summaries: dict[int, pa.Table] = {}
     with staged_dir(out_dir) as out:
         for shard, (frames, mcap, summary) in run_shards(work, shards, ctx.runner, f"render {ctx.task}", ctx.console):
             write_bytes_atomic(out / f"frames-{shard.index:05d}.parquet", frames)
             write_bytes_atomic(out / f"frames-{shard.index:05d}.mcap", mcap)
             summaries[shard.index] = summary
-    return summarise(summaries, len(episodes), len(shards), out_dir)
+    return summarise(summaries, n_episodes, len(shards), out_dir)
 
 
 def summarise(tables: dict[int, pa.Table], n_episodes: int, n_shards: int, out_dir) -> dict[str, Any]:

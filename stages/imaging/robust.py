@@ -12,27 +12,19 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
-
-from pipeline.artefacts import read_parquet
 from pipeline.errors import ConfigError
 from pipeline.stage import StageContext
 from stages.imaging.preprocess import preprocess_from
 from stages.imaging.render import render_into
-from stages.models.split import validation_mask
-from stages.tasks import TASKS
+from stages.imaging.suite import validation_episodes
 
 
 def run_render(ctx: StageContext) -> dict[str, Any]:
     seed = ctx.params.evaluate.robust_seed
     if seed == ctx.params.render.seed:
         raise ConfigError(f"evaluate.robust_seed = {seed} equals render.seed; the second test set needs other seeds")
-    task = TASKS.get(ctx.task)
-    episodes = read_parquet(ctx.paths.episodes_table, task.episode_schema).column("episode").to_numpy()
-    train = ctx.params.train
-    keep = episodes[validation_mask(episodes, train.validation_share, train.split_seed)]
     params = ctx.params.render.model_copy(update={"seed": seed})
-    return render_into(ctx, params, ctx.paths.depth_robust_dir, keep_episodes=set(np.asarray(keep).tolist()))
+    return render_into(ctx, params, ctx.paths.depth_robust_dir, keep_episodes=validation_episodes(ctx))
 
 
 def run_preprocess(ctx: StageContext) -> dict[str, Any]:

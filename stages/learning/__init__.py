@@ -23,8 +23,8 @@ INPUT_KEYS = ("preprocess", "render.plane_removal", "render.intrinsics",
 # The train keys every model of a task trains by (the task's own model also reads train.channels).
 COMMON_KEYS = tuple(f"train.{k}" for k in TrainParams.model_fields if k not in ("channels", "variants", "ensembles"))
 OWN_KEYS = ("train.channels", *COMMON_KEYS)
-SCORE_KEYS = ("evaluate.presence_min_pixels", "evaluate.timing_runs")
-SCORED = (PREPROCESSED, str(TEMPLATE.preprocessed_robust_dir))
+SCORE_KEYS = ("evaluate.presence_min_pixels", "evaluate.timing_runs", "evaluate.shifts")
+SCORED = (PREPROCESSED, str(TEMPLATE.preprocessed_robust_dir), str(TEMPLATE.suite_preprocessed_dir))
 
 
 def _history(folder: str) -> Output:
@@ -35,7 +35,9 @@ def _scores(folder: str) -> tuple[Output, ...]:
     return (Output(f"{folder}/MODEL_CARD.md", cache=False),
             Output(f"{folder}/metrics.json", kind="metrics", cache=False),
             Output(f"{folder}/confusion.csv", kind="plots", cache=False,
-                   plot={"template": "confusion", "x": "predicted", "y": "actual"}))
+                   plot={"template": "confusion", "x": "predicted", "y": "actual"}),
+            Output(f"{folder}/shifts.csv", kind="plots", cache=False,
+                   plot={"template": "bar_horizontal", "x": "score", "y": "family"}))
 
 
 MODELS = str(TEMPLATE.models_dir)

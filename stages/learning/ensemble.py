@@ -91,7 +91,7 @@ def run(ctx: StageContext) -> dict[str, Any]:
         params=first["params"], params_hash=first["params_hash"], task=ctx.task, variant=ctx.variant,
         data=first["data"], history=[], best_epoch=0, train_images_per_s=0.0, precision=first.get("precision"),
         images=first["images"], preprocess=first["preprocess"], plane_removal=first["plane_removal"],
-        auxiliary=None, intrinsics=first["intrinsics"],
+        auxiliary=None, intrinsics=first["intrinsics"], project=str(ctx.root),
         ensemble=[{"name": name, "model": meta["model_name"], "git_revision": meta["git_revision"]}
                   for name, meta in zip(names, metas)],
     )

@@ -3,8 +3,12 @@
 Scores the validation split the model was trained beside (the same split rule and seed)
 and, when present, the second synthetic test set ``datasets/<task>/preprocessed_robust/``
 rendered with other seeds for the camera pose and the sensor noise, a first check of
-robustness to viewpoint and noise. Writes ``models/<task>/metrics.json`` (DVC metrics),
-``models/<task>/confusion.csv`` (DVC confusion plot) and ``models/<task>/MODEL_CARD.md``;
+robustness to viewpoint and noise, and every family of the robustness suite
+(``datasets/<task>/suite/preprocessed/<family>/``, :mod:`stages.imaging.suite`): a frame
+the family's render flagged (too few valid pixels, ...) has no input and counts as
+misjudged. Writes ``models/<task>/metrics.json`` (DVC metrics; the suite under ``shifts``),
+``models/<task>/confusion.csv`` (DVC confusion plot), ``models/<task>/shifts.csv`` (DVC plot:
+the headline score of every family) and ``models/<task>/MODEL_CARD.md``;
 with ``--variant NAME``, the same files of ``models/<task>/variants/<NAME>/`` (or, for an
 ensemble of ``train.ensembles``, ``models/<task>/ensembles/<NAME>/``).
 
@@ -26,6 +30,7 @@ import torch
 from pipeline.atomic import atomic_path
 from pipeline.stage import StageContext
 from schemas.depth import CLASS_FIRST_MODE
+from stages.imaging.suite import CLEAN, read_flags
 from stages.learning.params import EvaluateParams
 from stages.learning.train import scored_model_dir
 from stages.models.checkpoint import load_checkpoint
@@ -66,6 +71,40 @@ def score(model, meta: dict, data, params: EvaluateParams) -> dict:
     return scores
 
 
+def headline_key(kind: str) -> str:
+    """The headline score of a model kind: top-1 for a classifier, presence accuracy for a segmenter."""
+    return "top1_accuracy" if kind == "classifier" else "presence_accuracy"
+
+
+def family_scores(model, meta: dict, folder, params: EvaluateParams) -> dict:
+    """The scores of one suite family: the headline counting flagged frames as misjudged, the
+    images scored, the flagged frames and every mode's recall (a segmenter's: over pixels)."""
+    key = headline_key(meta["kind"])
+    flags = read_flags(folder)
+    flagged = len(flags["flagged"])
+    images, recall, scored = 0, {}, float("nan")
+    if any(p.name.startswith("shard-") for p in folder.iterdir()):
+        target = "image" if meta["kind"] == "classifier" else "pixels"
+        data = PreprocessedDataset(folder, target=target, channels=tuple(meta["input_spec"]["channels"]))
+        if len(data.y):
+            scores = score(model, meta, data, params)
+            images, scored = scores["images"], scores[key]
+            per_mode = scores["per_mode"] if meta["kind"] == "classifier" else scores["pixels"]["per_mode"]
+            recall = {mode: row["recall"] for mode, row in per_mode.items() if row["support"]}
+    counted = images + flagged
+    headline = (scored * images / counted) if images else (0.0 if flagged else float("nan"))
+    return {key: headline, "images": images, "flagged": flagged, "frames": flags["frames"],
+            f"{key}_of_images": scored, "recall": recall}
+
+
+def suite_scores(model, meta: dict, suite_dir, shifts: dict, params: EvaluateParams) -> dict:
+    """Every family of the suite found in ``suite_dir``: ``clean`` first, then in ``shifts``' order."""
+    names = [CLEAN, *shifts]
+    folders = {p.name: p for p in suite_dir.iterdir() if p.is_dir() and not p.name.startswith(".")}
+    order = [n for n in names if n in folders] + sorted(set(folders) - set(names))
+    return {name: family_scores(model, meta, folders[name], params) for name in order}
+
+
 def _members(members: list[dict]) -> str:
     """``name (model), ...`` of an ensemble's members."""
     return ", ".join(f"{m['name']} ({m['model']})" for m in members)
@@ -91,6 +130,14 @@ def _card(task: str, meta: dict, metrics: dict) -> str:
     if robust:
         lines.append(f"- second test set (other camera and noise seeds) {headline[0]}: {robust[headline[1]]:.4f} ({robust['images']} images)")
     lines.append(f"- inference: {metrics['inference_ms_per_image_1_core']} ms per image on one CPU core")
+    if metrics.get("shifts"):
+        lines += ["", "## Robustness suite", "",
+                  f"The validation episodes through each sensor shift (evaluate.shifts); {headline[0]} with flagged "
+                  "frames (no valid input) counted as misjudged; recall per mode.", "",
+                  f"| family | {headline[0]} | images | flagged | recall per mode |", "|---|---|---|---|---|"]
+        for name, row in metrics["shifts"].items():
+            recall = ", ".join(f"{m} {r:.2f}" for m, r in row["recall"].items())
+            lines.append(f"| {name} | {row[headline[1]]:.4f} | {row['images']} | {row['flagged']} | {recall} |")
     lines += ["", "Synthetic data only: scores on real sensor frames will be lower (the thesis: 60-67 %)."]
     return "\n".join(lines) + "\n"
 
@@ -111,6 +158,9 @@ def run(ctx: StageContext) -> dict[str, Any]:
     if robust_dir.exists():
         robust = PreprocessedDataset(robust_dir, target=target, channels=channels)
         metrics["robust"] = score(model, meta, robust, ctx.params.evaluate)
+    suite_dir = ctx.paths.suite_preprocessed_dir
+    if suite_dir.is_dir():
+        metrics["shifts"] = suite_scores(model, meta, suite_dir, ctx.params.evaluate.shifts, ctx.params.evaluate)
     metrics["inference_ms_per_image_1_core"] = inference_ms(model, data.x[0], ctx.params.evaluate.timing_runs)
     metrics["train_images_per_s"] = meta["train_images_per_s"]
     with atomic_path(out / "metrics.json") as tmp:
@@ -122,12 +172,20 @@ def run(ctx: StageContext) -> dict[str, Any]:
         for i, row in enumerate(confusion):
             for j, n in enumerate(row):
                 writer.writerow([meta["classes"][i], meta["classes"][j], n])
+    key = headline_key(meta["kind"])
+    with atomic_path(out / "shifts.csv") as tmp, open(tmp, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["family", "score", "images", "flagged"])  # score: the headline (top-1 or presence)
+        for name, row in metrics.get("shifts", {}).items():
+            writer.writerow([name, round(row[key], 4), row["images"], row["flagged"]])
     with atomic_path(out / "MODEL_CARD.md") as tmp:
         tmp.write_text(_card(ctx.task, meta, metrics))
-    key = "top1_accuracy" if meta["kind"] == "classifier" else "presence_accuracy"
     summary = {"model": meta["model_name"], f"validation {key}": round(metrics["validation"][key], 4)}
     if "robust" in metrics:
         summary[f"second test set {key}"] = round(metrics["robust"][key], 4)
+    if "shifts" in metrics:
+        worst = min(metrics["shifts"].items(), key=lambda item: item[1][key])
+        summary[f"suite {key}, worst family"] = f"{worst[1][key]:.4f} ({worst[0]})"
     if meta["kind"] == "segmenter":
         summary["validation mean IoU"] = round(metrics["validation"]["mean_iou"], 4)
     summary["inference ms/image, 1 core"] = metrics["inference_ms_per_image_1_core"]

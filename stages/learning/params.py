@@ -7,7 +7,27 @@ from typing import Any, Literal
 from pydantic import Field, model_validator
 
 from pipeline.params import Section
+from stages.depth.shifts import (
+    CalibrationShift,
+    CameraMotionShift,
+    ContainerPoseShift,
+    IntrinsicsShift,
+    NoiseShift,
+    OccluderShift,
+    Shift,
+)
 from stages.depth.sobel import SOBEL_INPUT, Channel
+
+CLEAN = "clean"  # the suite's reference family: the validation episodes, no shift, no randomisation
+DEFAULT_SHIFTS: dict[str, Shift] = {
+    "calibration": CalibrationShift(),
+    "khoshelham_elberink": NoiseShift(recipe="khoshelham_elberink"),
+    "fankhauser_tof": NoiseShift(recipe="fankhauser_tof"),
+    "camera_motion": CameraMotionShift(),
+    "arm_in_view": OccluderShift(),
+    "container_pose": ContainerPoseShift(),
+    "intrinsics": IntrinsicsShift(),
+}
 
 
 class ModelVariant(Section):
@@ -84,3 +104,18 @@ class EvaluateParams(Section):
     presence_min_pixels: int = Field(20, ge=1, le=100_000, description="pixels a predicted mode needs to count as present")
     timing_runs: int = Field(50, ge=5, le=10_000, description="timed single-image inferences (median reported)")
     robust_seed: int = Field(1, ge=0, le=2**31 - 1, description="render.seed of the second synthetic test set")
+    shifts: dict[str, Shift] = Field(
+        DEFAULT_SHIFTS, description="the robustness suite: name -> one shift family and its magnitude "
+                                    "(stages/depth/shifts.py), each switchable with enabled")
+
+    @model_validator(mode="after")
+    def _shift_names(self) -> "EvaluateParams":
+        for name in self.shifts:
+            if name == CLEAN or not name.replace("_", "").isalnum() or name != name.lower():
+                raise ValueError(f"shifts.{name}: expected a lower-case name of letters, digits and '_', other than "
+                                 f"{CLEAN!r} (the suite's unshifted reference)")
+        return self
+
+    def enabled_shifts(self) -> dict[str, Shift]:
+        """The switched-on families of the suite, in their order in params.yaml."""
+        return {name: shift for name, shift in self.shifts.items() if shift.enabled}

@@ -188,6 +188,7 @@ def run(ctx: StageContext) -> dict[str, Any]:
         plane_removal=ctx.task_params.render.plane_removal_within(ctx.params.render.plane_removal).model_dump(mode="json"),
         auxiliary=None if aux is None else {"features": list(aux.names), "mean": list(aux.mean), "scale": list(aux.scale)},
         intrinsics=ctx.params.render.intrinsics.model_dump(mode="json"),
+        project=str(ctx.root),  # where outcome predict finds the task's labels by default
     )
     with atomic_path(out / "history.csv") as tmp, open(tmp, "w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(result.history[0]))

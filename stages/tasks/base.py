@@ -117,6 +117,10 @@ class Task:
             uses it when set (compiling a mesh scene can cost as much as casting its rays).
         kind: which stages run on it: ``placement`` (simulate, features, modes, labels, the
             imaging and learning stages) or ``pile`` (simulate and the pile stages).
+        release_point: ``(episode row, object rows) -> (x, y, z)``, where the robot lets go
+            of the released object (world frame, metres), for a task with a frame before the
+            release: the gripper stands there in that frame (``render.randomise``, the
+            robustness suite's ``occluder`` shift).
     """
 
     name: str
@@ -136,6 +140,7 @@ class Task:
     scene_before_release: Callable[[list[dict]], list[dict]] | None = None
     render_scene: Callable[..., RenderScene] | None = None
     kind: Literal["placement", "pile"] = "placement"
+    release_point: Callable[[dict, list[dict]], tuple[float, float, float]] | None = None
 
     def default_params(self) -> TaskParams:
         return self.params_model(**self.defaults)

@@ -44,13 +44,16 @@ def run(root: Path, stage: str, task: str, *args: str) -> int:
 
 @pytest.fixture(scope="module")
 def ycb_root(tmp_path_factory) -> Path:
-    """Both YCB tasks simulated, rendered and preprocessed (8 episodes each)."""
+    """Both YCB tasks simulated, rendered through the Kinect model as set (no randomisation:
+    the two frames of a view differ only by what the placement changed and the sensor's noise)
+    and preprocessed (8 episodes each)."""
     root = tmp_path_factory.mktemp("ycb")
     write_params(root)
     for task in RELEASED:
         sizes = ["--set", f"tasks.{task}.episodes={EPISODES}"]
         assert run(root, "simulate", task, *sizes) == 0 and run(root, "features", task) == 0
-        assert run(root, "render", task) == 0 and run(root, "preprocess", task) == 0
+        assert run(root, "render", task, "--set", "render.randomise.enabled=false") == 0
+        assert run(root, "preprocess", task) == 0
     return root
 
 
@@ -184,7 +187,8 @@ def test_container_distance_channel_in_preprocess_and_predict(ycb_root, tmp_path
     file (predict) agree, and it tells the ground outside from the container's inside."""
     task = "clutter_placement"
     channels = ["gx", "gy", "magnitude", "change", "container_distance"]
-    params = load_project_params(ycb_root / "params.yaml", [f"tasks.{task}.preprocess.channels=[{', '.join(channels)}]"])
+    params = load_project_params(ycb_root / "params.yaml", [f"tasks.{task}.preprocess.channels=[{', '.join(channels)}]",
+                                                           "preprocess.randomise.enabled=false"])
     out = tmp_path / "preprocessed"
     preprocess_from(StageContext("preprocess", params, ycb_root, task), ycb_root / "datasets" / task / "depth", out)
     data = PreprocessedDataset(out, target="pixels")

@@ -304,6 +304,13 @@ def _touches(pool: PoolScene, ks: list[int]) -> list[dict]:
     return touches
 
 
+def release_point(episode: dict, objects: list[dict]) -> tuple[float, float, float]:
+    """Where the gripper lets go of the bottle: its sampled release position (world, metres)."""
+    bottle = next(o for o in objects if o["role"] == "manipuland")
+    return (episode["container_x_m"] + bottle["drop_offset_x_m"], episode["container_y_m"] + bottle["drop_offset_y_m"],
+            bottle["drop_z_m"])
+
+
 TASKS.add("clutter_placement", Task(
     name="clutter_placement", params_model=ClutterPlacementParams, episode_schema=CLUTTER_EPISODES_V1,
     object_schema=CLUTTER_OBJECTS_V2, trajectory_profile=CLUTTER_TRAJECTORY, features_schema=CLUTTER_FEATURES_V1,
@@ -312,5 +319,6 @@ TASKS.add("clutter_placement", Task(
     doc="a mustard bottle released into a bin holding 2 to 5 YCB objects (SPEC A2)", preflight=scene_shapes,
     # The camera also sees the bin before the placement: the clutter settled, the bottle not yet there.
     scene_before_release=functools.partial(rows_before_release, prefix="before", released_role="manipuland"),
+    release_point=release_point,
     render_scene=render_scene,  # final_scene's geometry from models compiled once per process
 ))

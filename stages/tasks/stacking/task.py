@@ -302,6 +302,12 @@ def _scene_boxes(scene: StackScene, episode: int) -> list[SceneBox]:
     ]
 
 
+def release_point(episode: dict, objects: list[dict]) -> tuple[float, float, float]:
+    """Where the gripper lets go of the placed box: its centre at the release (world, metres)."""
+    box = next(o for o in objects if o["role"] == "placed")
+    return (box["initial_com_x_m"], box["initial_com_y_m"], box["initial_com_z_m"])
+
+
 TASKS.add("stacking", Task(
     name="stacking", params_model=StackingParams, episode_schema=STACK_EPISODES_V1, object_schema=STACK_OBJECTS_V1,
     trajectory_profile=STACK_TRAJECTORY_V1, features_schema=STACK_FEATURES_V1,
@@ -311,4 +317,5 @@ TASKS.add("stacking", Task(
     preflight=stacking_assets,
     # The camera also sees the settled stack before the placement (the placed box not yet there).
     scene_before_release=functools.partial(rows_before_release, prefix="initial", released_role="placed"),
+    release_point=release_point,
 ))
