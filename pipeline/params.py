@@ -98,6 +98,9 @@ def _format_errors(model: type[BaseModel], error: ValidationError, source: str) 
     lines = []
     for item in error.errors():
         loc = tuple(item["loc"])
+        given = item.get("input")
+        if loc and isinstance(given, Mapping) and given.get("kind") == loc[-1] and item["type"] != "union_tag_invalid":
+            loc = loc[:-1]  # a tagged union's tag (the value's own 'kind'), not a key of params.yaml
         key = ".".join(str(p) for p in loc) or "<root>"
         if item["type"] == "extra_forbidden":
             known = _known_keys(model, loc)

@@ -129,6 +129,18 @@ PREPROCESSED_V1 = TableSchema(
     ),
 )
 
+SUITE_FRAMES_FILE = "frames.parquet"  # in each family's folder of datasets/<task>/suite/preprocessed/
+SUITE_FRAMES_V1 = TableSchema(
+    name="depth.suite_frames",
+    version=1,
+    doc="Every frame of one robustness-suite family with its render flag: those not 'ok' have no network "
+        "input and count as misjudged (stages/imaging/suite.py).",
+    columns=(
+        Column("episode", _I64, "", "episode index"),
+        Column("flag", _STR, "", "the render's flag of the family's frame ('ok' or why it has no input)"),
+    ),
+)
+
 CLASSES_V1 = TableSchema(
     name="depth.classes",
     version=1,

@@ -46,6 +46,7 @@ from stages.depth.container_frame import ContainerBox
 from stages.depth.sensor_recipes import FankhauserToFParams, KhoshelhamElberinkParams, Recipe
 from stages.depth.viewpoint import CameraPose
 
+CLEAN = "clean"  # the suite's reference family: no shift at all
 RENDER_KINDS = ("calibration", "noise", "camera_motion", "occluder")
 PREPROCESS_KINDS = ("container_pose", "intrinsics")
 

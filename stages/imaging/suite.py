@@ -17,9 +17,9 @@ randomised). Family ``clean`` is the reference: no shift at all.
   without its randomised beliefs; the preprocessing families (``container_pose``,
   ``intrinsics`` kinds) preprocess the ``clean`` frames with their belief drawn on the
   family's stream. Writes ``datasets/<task>/suite/preprocessed/<family>/`` (as
-  ``preprocessed/``) and ``flags.json`` there: the frames of the family and those flagged
-  by the render (too few valid pixels, the container out of view): they have no input, and
-  ``evaluate`` counts them as misjudged.
+  ``preprocessed/``) and ``frames.parquet`` there (:data:`schemas.depth.SUITE_FRAMES_V1`):
+  every frame of the family with its render flag; a flagged one (too few valid pixels, the
+  container out of view) has no input, and ``evaluate`` counts it as misjudged.
 
 A family that changes only the frame before the release (``camera_motion``, ``occluder``)
 is left out for a task without one; ``occluder`` also needs the task's ``release_point``.
@@ -28,7 +28,6 @@ is left out for a task without one; ``occluder`` also needs the task's ``release
 from __future__ import annotations
 
 import functools
-import json
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -37,14 +36,15 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from pipeline.artefacts import read_parquet
+from pipeline.artefacts import read_parquet, write_parquet
 from pipeline.atomic import staged_dir, write_bytes_atomic
 from pipeline.errors import SchemaError
-from pipeline.provenance import Provenance
+from pipeline.params import params_hash
+from pipeline.provenance import Provenance, file_digest
 from pipeline.runner import run_shards
 from pipeline.stage import StageContext
-from schemas.depth import FLAG_OK, FRAMES_V2
-from stages.depth.shifts import PREPROCESS_KINDS, Shift
+from schemas.depth import FLAG_OK, FRAMES_V2, SUITE_FRAMES_FILE, SUITE_FRAMES_V1
+from stages.depth.shifts import CLEAN, PREPROCESS_KINDS, Shift
 from stages.imaging.depth_mcap import parquet_bytes, worker_setup
 from stages.imaging.measurement import Measurement
 from stages.imaging.params import RenderParams
@@ -54,9 +54,7 @@ from stages.models.split import validation_mask
 from stages.tasks import TASKS
 from stages.tasks.base import Task
 
-CLEAN = "clean"
 BEFORE_ONLY = ("camera_motion", "occluder")
-FLAGS_FILE = "flags.json"
 
 
 def suite_families(shifts: dict[str, Shift], task: Task) -> dict[str, Shift | None]:
@@ -136,20 +134,11 @@ def run_render(ctx: StageContext) -> dict[str, Any]:
     }
 
 
-def frame_flags(depth_dir: Path) -> dict[str, Any]:
-    """``flags.json`` of a family: its number of frames and the episode -> flag of those not ``ok``."""
+def frame_flags(depth_dir: Path) -> pa.Table:
+    """Every frame of a family's ``depth_dir`` with its flag (:data:`SUITE_FRAMES_V1`), by episode."""
     files = sorted(depth_dir.glob("frames-*.parquet"))
-    table = pa.concat_tables([pq.read_table(f, columns=["episode", "flag"]) for f in files]) if files else None
-    rows = table.to_pylist() if table is not None else []
-    return {"frames": len(rows), "flagged": {str(r["episode"]): r["flag"] for r in rows if r["flag"] != FLAG_OK}}
-
-
-def read_flags(folder: Path) -> dict[str, Any]:
-    """A suite family's ``flags.json`` (:func:`frame_flags`)."""
-    path = Path(folder) / FLAGS_FILE
-    if not path.exists():
-        raise SchemaError(f"{path}: not found; run 'outcome run preprocess_shifts' for this task")
-    return json.loads(path.read_text())
+    tables = [pq.read_table(f, columns=["episode", "flag"]) for f in files]
+    return pa.concat_tables(tables).sort_by("episode") if tables else SUITE_FRAMES_V1.arrow().empty_table()
 
 
 def run_preprocess(ctx: StageContext) -> dict[str, Any]:
@@ -171,7 +160,12 @@ def run_preprocess(ctx: StageContext) -> dict[str, Any]:
             done = preprocess_from(ctx, source, out / name, prep, stage="preprocess_shifts",
                                    hash_extra={"family": name, "shift": None if shift is None else shift.model_dump(mode="json")})
             flags = frame_flags(source)
-            (out / name / FLAGS_FILE).write_text(json.dumps(flags, indent=1, sort_keys=True) + "\n")
-            summary[f"{name} images (flagged frames)"] = f"{done['images']} ({len(flags['flagged'])})"
+            provenance = Provenance(schema="", schema_version=0, stage="preprocess_shifts",
+                                    params_hash=params_hash({"family": name}),
+                                    inputs={str(f.relative_to(ctx.root)): file_digest(f)
+                                            for f in sorted(source.glob("frames-*.parquet"))})
+            write_parquet(out / name / SUITE_FRAMES_FILE, flags, SUITE_FRAMES_V1, provenance)
+            flagged = sum(1 for flag in flags.column("flag").to_pylist() if flag != FLAG_OK)
+            summary[f"{name} images (flagged frames)"] = f"{done['images']} ({flagged})"
     summary["written to"] = str(ctx.paths.suite_preprocessed_dir)
     return summary

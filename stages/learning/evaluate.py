@@ -27,10 +27,11 @@ from typing import Any
 import numpy as np
 import torch
 
+from pipeline.artefacts import read_parquet
 from pipeline.atomic import atomic_path
 from pipeline.stage import StageContext
-from schemas.depth import CLASS_FIRST_MODE
-from stages.imaging.suite import CLEAN, read_flags
+from schemas.depth import CLASS_FIRST_MODE, FLAG_OK, SUITE_FRAMES_FILE, SUITE_FRAMES_V1
+from stages.depth.shifts import CLEAN
 from stages.learning.params import EvaluateParams
 from stages.learning.train import scored_model_dir
 from stages.models.checkpoint import load_checkpoint
@@ -80,8 +81,8 @@ def family_scores(model, meta: dict, folder, params: EvaluateParams) -> dict:
     """The scores of one suite family: the headline counting flagged frames as misjudged, the
     images scored, the flagged frames and every mode's recall (a segmenter's: over pixels)."""
     key = headline_key(meta["kind"])
-    flags = read_flags(folder)
-    flagged = len(flags["flagged"])
+    flags = read_parquet(folder / SUITE_FRAMES_FILE, SUITE_FRAMES_V1).column("flag").to_pylist()
+    flagged = sum(1 for flag in flags if flag != FLAG_OK)
     images, recall, scored = 0, {}, float("nan")
     if any(p.name.startswith("shard-") for p in folder.iterdir()):
         target = "image" if meta["kind"] == "classifier" else "pixels"
@@ -93,7 +94,7 @@ def family_scores(model, meta: dict, folder, params: EvaluateParams) -> dict:
             recall = {mode: row["recall"] for mode, row in per_mode.items() if row["support"]}
     counted = images + flagged
     headline = (scored * images / counted) if images else (0.0 if flagged else float("nan"))
-    return {key: headline, "images": images, "flagged": flagged, "frames": flags["frames"],
+    return {key: headline, "images": images, "flagged": flagged, "frames": len(flags),
             f"{key}_of_images": scored, "recall": recall}
 
 

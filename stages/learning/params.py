@@ -8,6 +8,7 @@ from pydantic import Field, model_validator
 
 from pipeline.params import Section
 from stages.depth.shifts import (
+    CLEAN,
     CalibrationShift,
     CameraMotionShift,
     ContainerPoseShift,
@@ -18,7 +19,6 @@ from stages.depth.shifts import (
 )
 from stages.depth.sobel import SOBEL_INPUT, Channel
 
-CLEAN = "clean"  # the suite's reference family: the validation episodes, no shift, no randomisation
 DEFAULT_SHIFTS: dict[str, Shift] = {
     "calibration": CalibrationShift(),
     "khoshelham_elberink": NoiseShift(recipe="khoshelham_elberink"),

@@ -36,7 +36,7 @@ CLASSES_FILE = "classes.parquet"
 def read_preprocessed(folder: Path) -> tuple[pa.Table, pa.Table]:
     """(frames table of every shard in order, classes table) of a preprocessed folder."""
     folder = Path(folder)
-    shards = sorted(p for p in folder.glob("*.parquet") if p.name != CLASSES_FILE)
+    shards = sorted(folder.glob("shard-*.parquet"))
     if not shards:
         raise SchemaError(f"{folder}: no preprocessed shards; run the preprocess stage first")
     frames = pa.concat_tables([read_parquet(p, PREPROCESSED_V1) for p in shards])
