@@ -295,10 +295,11 @@ preprocess:                  # network inputs and targets (SPEC A5, A6)
     enabled: true
     distance_threshold_m: 0.012
     ransac_n: 3
-    iterations: 100
+    iterations: 50
     seed: 0
-    max_fit_points: 3000
+    max_fit_points: 1000
     refine_iterations: 3
+  plane_fit_stride_px: 4     # fitted on every 4th pixel of each row and column
   register_before: ecc       # ecc: the frame before aligned to the frame after before the change channel; none
   randomise:                 # what the preprocessing believes of each training frame, drawn off the truth
     enabled: true

@@ -134,6 +134,18 @@ def fit_plane(depth_m: np.ndarray, intrinsics: Intrinsics, params: PlaneRemovalP
     return _fit_plane(check_depth_image(depth_m, intrinsics), intrinsics, params)
 
 
+def fit_plane_strided(depth_m: np.ndarray, intrinsics: Intrinsics, params: PlaneRemovalParams, stride_px: int) -> Plane:
+    """:func:`fit_plane` on every ``stride_px``-th pixel of each row and column: the same plane
+    (camera frame) from the pixels of a coarser grid, whose intrinsics are the image's scaled
+    (pixel ``u`` of the grid is pixel ``stride * u`` of the image)."""
+    if stride_px == 1:
+        return fit_plane(depth_m, intrinsics, params)
+    depth = check_depth_image(depth_m, intrinsics)[::stride_px, ::stride_px]
+    grid = Intrinsics(width=depth.shape[1], height=depth.shape[0], fx=intrinsics.fx / stride_px,
+                      fy=intrinsics.fy / stride_px, cx=intrinsics.cx / stride_px, cy=intrinsics.cy / stride_px)
+    return _fit_plane(np.ascontiguousarray(depth), grid, params)
+
+
 def _fit_plane(depth: np.ndarray, intrinsics: Intrinsics, params: PlaneRemovalParams) -> Plane:
     """:func:`fit_plane` on an already checked float32 depth image."""
     valid = np.flatnonzero(np.isfinite(depth))

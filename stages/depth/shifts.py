@@ -167,22 +167,50 @@ def occluder_boxes(release_m: tuple[float, float, float], shift: OccluderShift,
     return [gripper, wrist, (centre, extent)]
 
 
+def _window(pose: CameraPose, intrinsics: Intrinsics, centre: np.ndarray, half: np.ndarray) -> tuple[int, ...] | None:
+    """(v0, v1, u0, u1) of the pixels a box can cover: its corners' projections, widened by a
+    pixel; the whole image when a corner lies behind the camera, None when the box does."""
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float64)
+    camera = (centre + signs * half - np.asarray(pose.position, dtype=np.float64)) @ pose.rotation
+    if (camera[:, 2] <= 0).all():
+        return None
+    if (camera[:, 2] <= 1e-6).any():
+        return 0, intrinsics.height, 0, intrinsics.width
+    u = intrinsics.fx * camera[:, 0] / camera[:, 2] + intrinsics.cx
+    v = intrinsics.fy * camera[:, 1] / camera[:, 2] + intrinsics.cy
+    u0, u1 = max(int(math.floor(u.min())) - 1, 0), min(int(math.ceil(u.max())) + 2, intrinsics.width)
+    v0, v1 = max(int(math.floor(v.min())) - 1, 0), min(int(math.ceil(v.max())) + 2, intrinsics.height)
+    return (v0, v1, u0, u1) if u0 < u1 and v0 < v1 else None
+
+
 def box_depth(pose: CameraPose, intrinsics: Intrinsics, boxes: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
     """Depth z (metres, float32, +inf where no box is hit) of world-axis-aligned boxes seen from
-    ``pose``: the slab test of every pixel's ray."""
-    rays = pixel_rays(intrinsics).reshape(-1, 3).astype(np.float64) @ pose.rotation.T  # world directions, z_cam = 1
+    ``pose``: the slab test of the rays of the pixels each box's projection can cover. A box
+    that holds the camera hides nothing."""
+    out = np.full(intrinsics.shape, np.inf, dtype=np.float32)
     origin = np.asarray(pose.position, dtype=np.float64)
-    nearest = np.full(len(rays), np.inf)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inverse = 1.0 / rays
-        for centre, half in boxes:
-            lo = (centre - half - origin) * inverse
-            hi = (centre + half - origin) * inverse
-            t_near = np.nanmax(np.minimum(lo, hi), axis=1)
-            t_far = np.nanmin(np.maximum(lo, hi), axis=1)
-            hit = (t_near <= t_far) & (t_near > 0)  # a box holding the camera hides nothing
-            nearest = np.where(hit & (t_near < nearest), t_near, nearest)
-    return nearest.reshape(intrinsics.shape).astype(np.float32)
+    x = ((np.arange(intrinsics.width) - intrinsics.cx) / intrinsics.fx).astype(np.float32)
+    y = ((np.arange(intrinsics.height) - intrinsics.cy) / intrinsics.fy).astype(np.float32)
+    rotation = pose.rotation.astype(np.float32)
+    for centre, half in boxes:
+        window = _window(pose, intrinsics, centre, half)
+        if window is None:
+            continue
+        v0, v1, u0, u1 = window
+        t_near = np.full((v1 - v0, u1 - u0), -np.inf, dtype=np.float32)
+        t_far = np.full((v1 - v0, u1 - u0), np.inf, dtype=np.float32)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            for k in range(3):  # the slabs of world axis k; the ray's direction, z_cam = 1, is separable in u, v
+                direction = rotation[k, 0] * x[None, u0:u1] + rotation[k, 1] * y[v0:v1, None] + rotation[k, 2]
+                inverse = np.float32(1.0) / direction
+                a = np.float32(centre[k] - half[k] - origin[k]) * inverse
+                b = np.float32(centre[k] + half[k] - origin[k]) * inverse
+                np.maximum(t_near, np.minimum(a, b), out=t_near)
+                np.minimum(t_far, np.maximum(a, b), out=t_far)
+            hit = (t_near <= t_far) & (t_near > 0)
+        window_out = out[v0:v1, u0:u1]
+        np.copyto(window_out, np.minimum(window_out, t_near), where=hit)
+    return out
 
 
 def believed_box(box: ContainerBox, position_m: float, yaw_deg: float, rng: np.random.Generator) -> ContainerBox:

@@ -93,7 +93,8 @@ class PreprocessParams(Section):
     heights: Literal["plane", "pose"] = Field(
         "plane", description="plane: heights above the ground plane fitted in each frame itself; pose: from the "
                              "camera's known pose (privileged: a real camera's pose is an estimate)")
-    plane_fit: PlaneRemovalParams = PlaneRemovalParams(distance_threshold_m=0.012, iterations=100, max_fit_points=3000)
+    plane_fit: PlaneRemovalParams = PlaneRemovalParams(distance_threshold_m=0.012, iterations=50, max_fit_points=1000)
+    plane_fit_stride_px: int = Field(4, ge=1, le=32, description="that fit on every n-th pixel of each row and column")
     register_before: Literal["ecc", "none"] = Field(
         "ecc", description="ecc: the frame before aligned to the frame after (stages/depth/registration.py) before "
                            "the change channel; none: taken as it is")

@@ -70,7 +70,7 @@ from stages.depth.container_frame import (
     outer_box_px,
     with_container_distance,
 )
-from stages.depth.planes import MIN_PLANE_PIXELS, PlaneRemovalParams, fit_plane
+from stages.depth.planes import MIN_PLANE_PIXELS, PlaneRemovalParams, fit_plane_strided
 from stages.depth.registration import align_before
 from stages.depth.shifts import ContainerPoseShift, IntrinsicsShift, believed_box, believed_intrinsics
 from stages.depth.sobel import NEEDS_BEFORE, SOBEL_INPUT, network_channels
@@ -131,7 +131,8 @@ class Preprocessing:
         channels: The input channels to compute (:data:`stages.depth.sobel.INPUT_CHANNELS`).
         heights: ``plane`` (above each frame's own fitted ground plane) or ``pose`` (from the
             camera's known pose).
-        plane_fit: The ground-plane fit, where a frame has no fitted plane of its own.
+        plane_fit, plane_fit_stride_px: The ground-plane fit, where a frame has no fitted plane of
+            its own, and the pixel grid it is fitted on.
         register_before: ``ecc`` (the frame before aligned to the frame after) or ``none``.
         beliefs: What the preprocessing believes off the truth: the training randomisation's
             bounds, one robustness-suite shift, or None (the truth).
@@ -142,6 +143,7 @@ class Preprocessing:
     channels: tuple[str, ...] = SOBEL_INPUT
     heights: str = "pose"
     plane_fit: PlaneRemovalParams = PlaneRemovalParams()
+    plane_fit_stride_px: int = 1
     register_before: str = "none"
     beliefs: BeliefRandomiseParams | ContainerPoseShift | IntrinsicsShift | None = None
     stream: str = ""
@@ -213,7 +215,7 @@ def preprocess_frame(frame: dict, depth_mm: np.ndarray, mask: np.ndarray, lut: n
         metres = _metres(depth)
         if fallback is not None and np.count_nonzero(np.isfinite(metres)) < MIN_PLANE_PIXELS:
             return fallback
-        return plane_reference(fit_plane(metres, intrinsics, prep.plane_fit))
+        return plane_reference(fit_plane_strided(metres, intrinsics, prep.plane_fit, prep.plane_fit_stride_px))
 
     def bitmap_of(depth: np.ndarray, tabletop: np.ndarray) -> np.ndarray:
         image = intensity_from_mm(cut(depth, crop), tabletop, fx, fy, cx, cy, (crop.u, crop.v), bitmap)
@@ -329,7 +331,8 @@ def preparation(ctx: StageContext, beliefs: Any = "randomise", stream: str | Non
     if beliefs == "randomise":
         beliefs, stream = params.randomise, f"{ctx.task}.beliefs"
     return Preprocessing(own.bitmap_within(params.bitmap, ctx.task), own.channels_or(params.channels), params.heights,
-                         params.plane_fit, params.register_before, beliefs, stream or "", ctx.params.simulate.seed)
+                         params.plane_fit, params.plane_fit_stride_px, params.register_before, beliefs, stream or "",
+                         ctx.params.simulate.seed)
 
 
 def preprocess_from(ctx: StageContext, depth_dir: Path, out_dir: Path, prep: Preprocessing | None = None,

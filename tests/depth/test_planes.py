@@ -9,7 +9,7 @@ from pipeline.errors import ConfigError, InputError
 from stages.depth.camera import Intrinsics, pixel_rays
 from stages.depth.kinect import simulate_kinect
 from stages.depth.kinect_params import KinectParams
-from stages.depth.planes import PlaneRemovalParams, fit_plane, plane_distance, remove_ground_plane
+from stages.depth.planes import PlaneRemovalParams, fit_plane, fit_plane_strided, plane_distance, remove_ground_plane
 
 INTR = Intrinsics()
 HEIGHT_M, PITCH = 1.0, np.radians(35.0)
@@ -120,3 +120,14 @@ def test_hypotheses_scored_in_blocks_give_the_same_plane(monkeypatch):
     whole = fit_plane(noisy, INTR, params)
     monkeypatch.setattr(planes, "_DISTANCE_BLOCK", 2000 * 7)  # 7 hypotheses per block, a ragged last one
     assert fit_plane(noisy, INTR, params) == whole
+
+
+def test_a_fit_on_a_coarser_grid_finds_the_same_plane():
+    depth, _ = scene()
+    measured = simulate_kinect(depth, INTR, KinectParams(), np.random.default_rng(4))
+    params = PlaneRemovalParams(iterations=50, max_fit_points=1000)
+    full = np.array(fit_plane(measured, INTR, PlaneRemovalParams()))
+    for stride in (1, 2, 4):
+        coarse = np.array(fit_plane_strided(measured, INTR, params, stride))
+        assert np.degrees(np.arccos(min(1.0, float(coarse[:3] @ full[:3])))) < 0.2
+        assert abs(coarse[3] - full[3]) < 0.003 and abs(coarse[3] - HEIGHT_M) < 0.01
