@@ -1,4 +1,5 @@
-"""``outcome scores [--task TASK]``: every trained model's scores, family by family of the suite.
+"""``outcome scores [--task TASK]``: every trained model's scores, family by family of the suite,
+a table per task.
 
 Reads the ``metrics.json`` that ``evaluate`` wrote for each task's model, variants and
 ensembles under ``ROOT/models/``: the headline score (top-1 for a classifier, presence
@@ -49,17 +50,21 @@ def _cell(scores: dict[str, Any] | None, key: str) -> str:
     return f"{scores[key]:.3f}{worst}{flagged}"
 
 
-def scores_table(models: list[tuple[str, dict[str, Any]]]) -> Table:
+def scores_table(models: list[tuple[str, dict[str, Any]]], title: str = "") -> Table:
     """Rows: the model's own validation set, the second test set and each suite family; columns: the models."""
     families: list[str] = []
     for _, metrics in models:
         families += [f for f in metrics.get("shifts", {}) if f not in families]
     table = Table("test set", *(f"{name}\n{m['model']}, {KEYS[m['kind']].replace('_accuracy', '')}" for name, m in models),
-                  title=escape("score (lowest recall of any mode) [frames flagged, counted as misjudged]"), title_justify="left")
+                  title=escape(title) or None, title_justify="left",
+                  caption=escape("below the line: the robustness suite's families; score (lowest recall of any mode) "
+                                 "[frames flagged, counted as misjudged]"),
+                  caption_justify="left")
+    table.columns[0].no_wrap = True
     rows = [("validation", lambda m: m["validation"]), ("second test set", lambda m: m.get("robust"))]
-    rows += [(f"suite: {f}", lambda m, f=f: m.get("shifts", {}).get(f)) for f in families]
-    for label, pick in rows:
-        table.add_row(label, *(_cell(pick(m), KEYS[m["kind"]]) for _, m in models))
+    rows += [(f, lambda m, f=f: m.get("shifts", {}).get(f)) for f in families]
+    for index, (label, pick) in enumerate(rows):
+        table.add_row(label, *(_cell(pick(m), KEYS[m["kind"]]) for _, m in models), end_section=index == 1)
     return table
 
 
@@ -70,4 +75,8 @@ def scores_command(root: Path, task: str | None, as_json: bool, console) -> None
                                  **{f: s[KEYS[m["kind"]]] for f, s in m.get("shifts", {}).items()}}
                           for name, m in models}))
         return
-    console.print(scores_table(models))
+    by_task: dict[str, list[tuple[str, dict[str, Any]]]] = {}
+    for name, metrics in models:  # a table per task: its models side by side stay readable in a terminal
+        by_task.setdefault(name.split("/")[0], []).append((name.split("/")[-1], metrics))
+    for owner, task_models in by_task.items():
+        console.print(scores_table(task_models, title=owner))

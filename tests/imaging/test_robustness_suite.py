@@ -134,6 +134,9 @@ def test_evaluate_scores_every_family_and_counts_flagged_frames(project, capsys)
     assert main(["scores", "--root", str(project), "--task", TASK, "--json"]) == 0
     table = json.loads(capsys.readouterr().out)
     assert set(table[TASK]) == {"validation", *FAMILIES, "blind"} and table[TASK]["blind"] == 0.0
+    assert main(["scores", "--root", str(project)]) == 0  # a table per task, a row per family
+    text = capsys.readouterr().out
+    assert text.lstrip().startswith(TASK) and all(f in text for f in FAMILIES) and "0.000 [" in text
     assert main(["scores", "--root", str(project), "--task", "stacking"]) == 2
 
 
