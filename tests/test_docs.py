@@ -33,4 +33,4 @@ def test_every_relative_link_resolves(page):
 
 
 def test_the_readme_stays_short():
-    assert len((REPO / "README.md").read_text()) < 12_000
+    assert len((REPO / "README.md").read_bytes()) < 12_000  # bytes: the diagram's box characters count thrice
