@@ -77,6 +77,6 @@ def scores_command(root: Path, task: str | None, as_json: bool, console) -> None
         return
     by_task: dict[str, list[tuple[str, dict[str, Any]]]] = {}
     for name, metrics in models:  # a table per task: its models side by side stay readable in a terminal
-        by_task.setdefault(name.split("/")[0], []).append((name.split("/")[-1], metrics))
+        by_task.setdefault(metrics["task"], []).append((name.removeprefix(f"{metrics['task']}/"), metrics))
     for owner, task_models in by_task.items():
         console.print(scores_table(task_models, title=owner))
