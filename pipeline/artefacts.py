@@ -1,7 +1,10 @@
 """Artefact I/O: Parquet stamped with provenance, written atomically, read with checks.
 
 Writes go through :mod:`pipeline.atomic`, so a reader never meets a half-written file.
-:func:`read_provenance` reads the provenance of a Parquet or an MCAP artefact
+Every data page carries a CRC32 (``write_page_checksum``) that every read checks, so a
+flipped byte is an error, not a wrong number. :func:`read_parquet` also checks the file
+against the manifest of the folder holding it (:mod:`pipeline.manifest`), when it lies in
+one. :func:`read_provenance` reads the provenance of a Parquet or an MCAP artefact
 (:mod:`pipeline.mcap_io`).
 """
 
@@ -15,6 +18,7 @@ import pyarrow.parquet as pq
 
 from pipeline.atomic import atomic_path
 from pipeline.errors import SchemaError
+from pipeline.manifest import check_listed_file
 from pipeline.mcap_io import read_mcap_provenance
 from pipeline.provenance import METADATA_KEY, Provenance
 from schemas.table import McapProfile, TableSchema
@@ -39,7 +43,7 @@ def write_parquet(path: Path, table: pa.Table, schema: TableSchema, provenance: 
     stamped = provenance.for_schema(schema.name, schema.version)
     table = table.replace_schema_metadata({METADATA_KEY: stamped.to_json()})
     with atomic_path(path) as tmp:
-        pq.write_table(table, tmp, compression="zstd")
+        pq.write_table(table, tmp, compression="zstd", write_page_checksum=True)
     return path
 
 
@@ -69,11 +73,22 @@ def check_schema(path: Path, found: Provenance, expected: TableSchema | McapProf
         )
 
 
-def read_parquet(path: Path, schema: TableSchema) -> pa.Table:
-    """Read a Parquet artefact after checking its schema name and version."""
+def read_parquet(path: Path, schema: TableSchema, columns: list[str] | None = None) -> pa.Table:
+    """Read a Parquet artefact (only ``columns`` when given) after checking its schema name and
+    version, and its size and sha256 against its folder's manifest when it lies in one.
+
+    Raises:
+        SchemaError: The file is missing, of another schema, not in (or changed since) its
+            folder's manifest, or a data page fails its checksum.
+    """
     path = Path(path)
     check_schema(path, read_provenance(path), schema)
-    return pq.read_table(path)
+    check_listed_file(path, hashed=True)
+    try:
+        return pq.read_table(path, columns=columns, page_checksum_verification=True)
+    except (pa.ArrowInvalid, OSError) as error:
+        raise SchemaError(f"{path}: corrupt Parquet data ({error}); rebuild it, 'outcome verify' lists every "
+                          "damaged file") from None
 
 
 def table_digest(table: pa.Table) -> str:

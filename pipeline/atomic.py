@@ -2,9 +2,12 @@
 
 Writes go to a temporary name in the destination folder and are renamed into place, so
 a reader never meets a half-written file. A stage that writes a folder of several files
-builds it under a hidden ``.NAME.partial-*`` folder and renames the whole folder at the
-end (:func:`staged_dir`); after a ``kill -9`` only the hidden folder remains, which no
-reader opens and the next run removes.
+builds it under a hidden ``.NAME.partial-*`` folder, writes its manifest
+(:mod:`pipeline.manifest`) last, and renames the whole folder at the end (:func:`staged_dir`);
+after a ``kill -9`` only the hidden folder remains, which no reader opens and a later run
+removes once its owner is dead (:mod:`pipeline.locks`). An old folder is renamed aside
+before the new one is renamed in, and removed only then, so a failure at any point leaves
+the old or the new folder in place, whole.
 """
 
 from __future__ import annotations
@@ -13,12 +16,22 @@ import contextlib
 import os
 import shutil
 import uuid
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
+
+from pipeline.locks import output_lock, owner_of, owner_tag
+from pipeline.manifest import write_manifest
+
+_LEFTOVER_KINDS = ("partial", "tmp", "old")
+
+
+def _sibling(path: Path, kind: str) -> Path:
+    """A hidden name beside ``path`` for a temporary of this process: ``.NAME.KIND-PID@HOST-RANDOM``."""
+    return path.parent / f".{path.name}.{kind}-{owner_tag()}-{uuid.uuid4().hex[:8]}"
 
 
 def _temporary_sibling(path: Path) -> Path:
-    return path.parent / f".{path.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+    return _sibling(path, "tmp")
 
 
 @contextlib.contextmanager
@@ -36,29 +49,55 @@ def atomic_path(path: Path) -> Iterator[Path]:
 
 
 def remove_stale_partials(final: Path) -> None:
-    """Delete leftovers of interrupted runs that would have produced ``final``."""
-    for stale in final.parent.glob(f".{final.name}.partial-*"):
-        shutil.rmtree(stale, ignore_errors=True)
-    for stale in final.parent.glob(f".{final.name}.tmp-*"):
-        stale.unlink(missing_ok=True)
+    """Delete leftovers of interrupted runs that would have produced ``final``, those whose
+    owner (the PID and host in their names) is dead; a live writer's are left alone."""
+    for kind in _LEFTOVER_KINDS:
+        for stale in final.parent.glob(f".{final.name}.{kind}-*"):
+            tag = stale.name[len(f".{final.name}.{kind}-"):].rsplit("-", 1)[0]
+            if owner_of(tag).is_alive():
+                continue
+            if stale.is_dir():
+                shutil.rmtree(stale, ignore_errors=True)
+            else:
+                stale.unlink(missing_ok=True)
 
 
 @contextlib.contextmanager
-def staged_dir(final: Path) -> Iterator[Path]:
-    """Yield an empty hidden folder; on success it replaces ``final`` as a whole."""
+def staged_dir(final: Path, episodes: Sequence[int] | None = None) -> Iterator[Path]:
+    """Yield an empty hidden folder; on success its manifest is written (covering
+    ``episodes`` when given) and it replaces ``final`` as a whole.
+
+    The run holds ``final``'s lock throughout (:func:`pipeline.locks.output_lock`), so a
+    second writer of ``final`` fails at once naming this one.
+    """
     final = Path(final)
     final.parent.mkdir(parents=True, exist_ok=True)
-    remove_stale_partials(final)
-    partial = final.parent / f".{final.name}.partial-{os.getpid()}-{uuid.uuid4().hex[:8]}"
-    partial.mkdir()
+    with output_lock(final):
+        remove_stale_partials(final)
+        partial = _sibling(final, "partial")
+        partial.mkdir()
+        try:
+            yield partial
+            write_manifest(partial, episodes)
+            _replace_dir(partial, final)
+        finally:
+            if partial.exists():
+                shutil.rmtree(partial, ignore_errors=True)
+
+
+def _replace_dir(new: Path, final: Path) -> None:
+    """Rename ``new`` onto ``final``: an old ``final`` is renamed aside first and removed last."""
+    if not final.exists():
+        os.replace(new, final)
+        return
+    aside = _sibling(final, "old")
+    os.replace(final, aside)
     try:
-        yield partial
-        if final.exists():
-            shutil.rmtree(final)
-        os.replace(partial, final)
-    finally:
-        if partial.exists():
-            shutil.rmtree(partial, ignore_errors=True)
+        os.replace(new, final)
+    except BaseException:
+        os.replace(aside, final)
+        raise
+    shutil.rmtree(aside, ignore_errors=True)  # what cannot be removed now, a later run removes
 
 
 def write_bytes_atomic(path: Path, data: bytes) -> Path:

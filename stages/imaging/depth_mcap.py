@@ -198,5 +198,6 @@ def parquet_bytes(table: pa.Table, schema: TableSchema, provenance: Provenance) 
     dictionary = [c.name for c in schema.columns if not pa.types.is_binary(c.type)]
     # Row groups of 16 rows: a reader (a torch Dataset) can fetch a few images without
     # decompressing a whole shard.
-    pq.write_table(table, sink, compression="zstd", use_dictionary=dictionary, row_group_size=ROW_GROUP_ROWS)
+    pq.write_table(table, sink, compression="zstd", use_dictionary=dictionary, row_group_size=ROW_GROUP_ROWS,
+                   write_page_checksum=True)
     return sink.getvalue().to_pybytes()

@@ -40,6 +40,7 @@ import pyarrow.parquet as pq
 from pipeline.arrays import row_views
 from pipeline.artefacts import check_schema, read_parquet, read_provenance, write_parquet
 from pipeline.atomic import staged_dir, write_bytes_atomic
+from pipeline.manifest import check_listed_file, folder_manifest
 from pipeline.errors import ConfigError, InputError, SchemaError
 from pipeline.params import params_hash
 from pipeline.provenance import Provenance, file_digest
@@ -251,6 +252,7 @@ def container_boxes(episodes_table: Path) -> dict[int, tuple[ContainerBox, float
         raise SchemaError(f"{episodes_table}: not found; the container's box (channel {CONTAINER_DISTANCE!r}, a "
                           "believed crop) is read from it")
     columns = ["episode", *BOX_COLUMNS, "wall_thickness_m"]
+    check_listed_file(episodes_table, hashed=True)
     names = pq.read_schema(episodes_table).names
     missing = [c for c in columns if c not in names]
     if missing:
@@ -273,7 +275,7 @@ def preprocess_shard(shard: DepthShard, prep: Preprocessing, class_names: tuple[
                      provenance: Provenance) -> tuple[bytes, dict[str, Any]]:
     """Preprocess one frames file on a worker: its Parquet bytes and its counts."""
     worker_setup()  # one OpenCV thread; malloc fit for image-sized arrays
-    table = pq.read_table(pa.BufferReader(shard.data))
+    table = pq.read_table(pa.BufferReader(shard.data), page_checksum_verification=True)
     frames = table.drop_columns(["depth_mm", "mask", "before_depth_mm"]).to_pylist()
     flags = Counter(f["flag"] for f in frames)
     shape = (frames[0]["height"], frames[0]["width"]) if frames else (0, 0)
@@ -351,7 +353,8 @@ def preprocess_from(ctx: StageContext, depth_dir: Path, out_dir: Path, prep: Pre
                           f"and {ctx.task} renders none (tasks with one: the YCB tasks)")
     if not depth_dir.is_dir():
         raise SchemaError(f"{depth_dir}: depth frames not found; run 'outcome run render --task {ctx.task}' first")
-    files = sorted(depth_dir.glob("frames-*.parquet"))  # none when no episode ended 'ok'
+    manifest = folder_manifest(depth_dir)
+    files = manifest.files("frames-*.parquet")  # none when no episode ended 'ok'
     modes, names, source, inputs = placement_modes(paths, task)
     class_names = ("background", "container", *names)
     class_index = {name: CLASS_FIRST_MODE + i for i, name in enumerate(names)}
@@ -363,6 +366,8 @@ def preprocess_from(ctx: StageContext, depth_dir: Path, out_dir: Path, prep: Pre
     shards = _depth_shards(files, modes, class_index, boxes)
     # sha256 of the bytes already read: what file_digest would compute, without a second read.
     inputs.update({depth_dir / s.name: hashlib.sha256(s.data).hexdigest() for s in shards})
+    for shard in shards:
+        manifest.check_digest(depth_dir / shard.name, inputs[depth_dir / shard.name])
     hashed = (params, own) if hash_extra is None else (params, own, hash_extra)
     provenance = Provenance(schema="", schema_version=0, stage=stage, params_hash=params_hash(*hashed),
                             inputs={str(p.relative_to(ctx.root)): d for p, d in inputs.items()})

@@ -314,7 +314,8 @@ def render_into(ctx: StageContext, params: RenderParams, out_dir, keep_episodes=
     work = functools.partial(render_shard, task_name=ctx.task, params=params, camera=TaskCamera.of(params, own, ctx.task),
                              physics=ctx.params.simulate.physics, seed=ctx.params.simulate.seed, provenance=provenance)
     summaries: dict[int, pa.Table] = {}
-    with staged_dir(out_dir) as out:
+    rendered = [row["episode"] for shard in shards for row in shard.episode_rows]
+    with staged_dir(out_dir, episodes=rendered) as out:
         for shard, (frames, mcap, summary) in run_shards(work, shards, ctx.runner, f"render {ctx.task}", ctx.console):
             write_bytes_atomic(out / f"frames-{shard.index:05d}.parquet", frames)
             write_bytes_atomic(out / f"frames-{shard.index:05d}.mcap", mcap)

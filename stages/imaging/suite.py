@@ -38,6 +38,7 @@ import pyarrow.parquet as pq
 
 from pipeline.artefacts import read_parquet, write_parquet
 from pipeline.atomic import staged_dir, write_bytes_atomic
+from pipeline.manifest import folder_manifest
 from pipeline.errors import SchemaError
 from pipeline.params import params_hash
 from pipeline.provenance import Provenance, file_digest
@@ -136,8 +137,8 @@ def run_render(ctx: StageContext) -> dict[str, Any]:
 
 def frame_flags(depth_dir: Path) -> pa.Table:
     """Every frame of a family's ``depth_dir`` with its flag (:data:`SUITE_FRAMES_V1`), by episode."""
-    files = sorted(depth_dir.glob("frames-*.parquet"))
-    tables = [pq.read_table(f, columns=["episode", "flag"]) for f in files]
+    files = folder_manifest(depth_dir).files("frames-*.parquet")
+    tables = [pq.read_table(f, columns=["episode", "flag"], page_checksum_verification=True) for f in files]
     return pa.concat_tables(tables).sort_by("episode") if tables else SUITE_FRAMES_V1.arrow().empty_table()
 
 
@@ -163,7 +164,7 @@ def run_preprocess(ctx: StageContext) -> dict[str, Any]:
             provenance = Provenance(schema="", schema_version=0, stage="preprocess_shifts",
                                     params_hash=params_hash({"family": name}),
                                     inputs={str(f.relative_to(ctx.root)): file_digest(f)
-                                            for f in sorted(source.glob("frames-*.parquet"))})
+                                            for f in folder_manifest(source).files("frames-*.parquet")})
             write_parquet(out / name / SUITE_FRAMES_FILE, flags, SUITE_FRAMES_V1, provenance)
             flagged = sum(1 for flag in flags.column("flag").to_pylist() if flag != FLAG_OK)
             summary[f"{name} images (flagged frames)"] = f"{done['images']} ({flagged})"

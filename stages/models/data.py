@@ -27,6 +27,7 @@ from torch.utils.data import Dataset
 from pipeline.arrays import chunk_views
 from pipeline.artefacts import read_parquet
 from pipeline.errors import SchemaError
+from pipeline.manifest import folder_manifest
 from schemas.depth import CLASS_FIRST_MODE, CLASS_IGNORE, CLASSES_V1, PREPROCESSED_V1
 from schemas.modes import NOISE
 
@@ -36,7 +37,9 @@ CLASSES_FILE = "classes.parquet"
 def read_preprocessed(folder: Path) -> tuple[pa.Table, pa.Table]:
     """(frames table of every shard in order, classes table) of a preprocessed folder."""
     folder = Path(folder)
-    shards = sorted(folder.glob("shard-*.parquet"))
+    if not folder.is_dir():
+        raise SchemaError(f"{folder}: no preprocessed shards; run the preprocess stage first")
+    shards = folder_manifest(folder).files("shard-*.parquet")
     if not shards:
         raise SchemaError(f"{folder}: no preprocessed shards; run the preprocess stage first")
     frames = pa.concat_tables([read_parquet(p, PREPROCESSED_V1) for p in shards])

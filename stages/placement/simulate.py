@@ -74,7 +74,7 @@ def run(ctx: StageContext) -> dict[str, Any]:
     )
     episodes: dict[int, pa.Table] = {}
     objects: dict[int, pa.Table] = {}
-    with staged_dir(paths.episodes_dir) as out:
+    with staged_dir(paths.episodes_dir, episodes=range(tparams.episodes)) as out:
         for shard, (shard_episodes, shard_objects, mcap) in run_shards(
             work, shards, ctx.runner, f"simulate {ctx.task}", ctx.console
         ):

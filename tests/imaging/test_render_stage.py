@@ -77,7 +77,7 @@ def frames(root: Path) -> list[dict]:
 def test_render_writes_depth_masks_and_cameras(rendered):
     depth_dir = rendered / "datasets" / TASK / "depth"
     assert sorted(p.name for p in depth_dir.iterdir()) == [
-        "frames-00000.mcap", "frames-00000.parquet", "frames-00001.mcap", "frames-00001.parquet"]
+        "MANIFEST.json", "frames-00000.mcap", "frames-00000.parquet", "frames-00001.mcap", "frames-00001.parquet"]
     rows = frames(rendered)
     assert [r["episode"] for r in rows] == list(range(EPISODES))  # every episode ended ok here
     provenance = read_provenance(depth_dir / "frames-00000.parquet")

@@ -99,7 +99,7 @@ def test_each_render_family_changes_what_it_names_and_nothing_else(project):
 
 def test_preprocessing_families_believe_another_container_and_camera(project):
     root = project / "datasets" / TASK / "suite" / "preprocessed"
-    assert sorted(p.name for p in root.iterdir()) == sorted(FAMILIES)
+    assert sorted(p.name for p in root.iterdir()) == sorted(["MANIFEST.json", *FAMILIES])
 
     def shard(family: str) -> list[dict]:
         return pq.read_table(root / family / "shard-00000.parquet").to_pylist()

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import os
+import socket
+import subprocess
+import sys
 
 import pyarrow as pa
 import pytest
@@ -91,17 +94,24 @@ def test_staged_dir_replaces_whole_or_not_at_all(tmp_path):
         with staged_dir(final) as partial:
             (partial / "b.txt").write_text("2")
             raise RuntimeError("interrupted")
-    assert sorted(p.name for p in final.iterdir()) == ["a.txt"]
+    assert sorted(p.name for p in final.iterdir()) == ["MANIFEST.json", "a.txt"]
     assert [p.name for p in tmp_path.iterdir()] == ["out"]
 
 
-def test_stale_partials_from_a_killed_run_are_removed(tmp_path):
-    stale = tmp_path / f".out.partial-{os.getpid()}-dead"
-    stale.mkdir()
-    (stale / "shard-00000.mcap").write_bytes(b"half")
+def test_stale_partials_are_removed_only_when_their_owner_is_dead(tmp_path):
+    finished = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                              text=True, check=True)
+    dead = int(finished.stdout)
+    stale = tmp_path / f".out.partial-{dead}@{socket.gethostname()}-0badc0de"
+    legacy = tmp_path / f".out.partial-{dead}-0badc0de"  # the names before the host was recorded
+    live = tmp_path / f".out.partial-{os.getpid()}@{socket.gethostname()}-feedf00d"
+    for folder in (stale, legacy, live):
+        folder.mkdir()
+        (folder / "shard-00000.mcap").write_bytes(b"half")
     with staged_dir(tmp_path / "out"):
         pass
-    assert not stale.exists()
+    assert not stale.exists() and not legacy.exists()
+    assert (live / "shard-00000.mcap").read_bytes() == b"half"
 
 
 def test_table_digest_ignores_metadata_and_chunking():
