@@ -2,7 +2,8 @@
 
 ``outcome run STAGE --task TASK [--set KEY=VALUE ...] [--workers N] [--scheduler ADDRESS] [--root DIR]``
 runs one stage (``dvc.yaml``'s commands are this same command); ``outcome show PATH``
-prints an artefact's schema, provenance and row counts; ``outcome list`` the registered
+prints an artefact's schema, provenance and row counts; ``outcome verify PATH|--all`` reads
+every byte of the artefacts and checks manifests, checksums and provenance; ``outcome list`` the registered
 stages and tasks; ``outcome scores`` the trained models' scores, family by family of the
 robustness suite; ``outcome modes|label|report TASK`` serve the labellers. User errors print one readable message and exit with status 2.
 """
@@ -54,6 +55,15 @@ def _parser() -> argparse.ArgumentParser:
     show = commands.add_parser("show", help="schema, provenance and row counts of an artefact",
                                description="Describe a Parquet or MCAP artefact, or every artefact in a folder.")
     show.add_argument("path", type=Path)
+
+    verify = commands.add_parser(
+        "verify", help="read every byte of the artefacts: manifests, page and chunk checksums, provenance chain",
+        description="Check artefact folders against their manifests (every file present, none extra, sha256 equal), "
+                    "decode every Parquet page and MCAP chunk with its checksum, and check that every artefact's "
+                    "recorded inputs are still on disk unchanged. Prints one line per problem; exit status 1 if any.")
+    verify.add_argument("paths", type=Path, nargs="*", metavar="PATH", help="artefact files or folders")
+    verify.add_argument("--all", action="store_true", help="every artefact under ROOT/datasets and ROOT/models")
+    verify.add_argument("--root", type=Path, default=None, metavar="DIR", help="project root (default: found from cwd)")
 
     commands.add_parser("list", help="registered stages, tasks and models, with the modules that define them")
 
@@ -125,6 +135,10 @@ def main(argv: list[str] | None = None) -> int:
             from cli.show import show
 
             show(args.path, out)
+        elif args.command == "verify":
+            from cli.verify import verify_command
+
+            return verify_command(args.paths, args.all, (args.root or find_root()).resolve(), out, console)
         elif args.command == "list":
             from cli.listing import list_command
 

@@ -15,10 +15,11 @@ from rich.table import Table
 
 from cli.code_deps import PROJECT_PACKAGES
 from pipeline.errors import FactoryError
+from pipeline.locks import output_locks
 from pipeline.params import ParamsView
 from pipeline.paths import find_root
 from pipeline.runner import RunnerOptions
-from pipeline.stage import StageContext, StageSpec
+from pipeline.stage import DvcStage, StageContext, StageSpec
 from stages.catalogue import STAGES, load_project_params, task_params, tasks_of_kind
 from stages.tasks import TASKS
 
@@ -99,7 +100,8 @@ def run_stage(args: argparse.Namespace, console: Console) -> None:
     loaded = set(sys.modules)
     run = spec.load()
     started = time.perf_counter()
-    summary = run(ctx)
+    with output_locks(declared_outputs(dvc, root, args.task, args.variant)):
+        summary = run(ctx)
     log_imports(spec.name, args.task, args.variant, set(sys.modules) - loaded)
     title = spec.name + (f" {args.task}" if args.task else "") + (f" (variant {args.variant})" if args.variant else "")
     table = Table(title=title, show_header=False)
@@ -107,6 +109,13 @@ def run_stage(args: argparse.Namespace, console: Console) -> None:
         table.add_row(str(key), str(value))
     table.add_row("wall time", f"{time.perf_counter() - started:.1f} s")
     console.print(table)
+
+
+def declared_outputs(dvc: DvcStage | None, root: Path, task: str | None, variant: str | None) -> list[Path]:
+    """The files and folders the DVC stage ``dvc`` writes, under ``root`` (none without one)."""
+    if dvc is None:
+        return []
+    return [root / out.path.format(task=task, variant=variant) for out in dvc.outs]
 
 
 IMPORTS_LOG_ENV = "OUTCOME_IMPORTS_LOG"

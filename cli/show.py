@@ -1,4 +1,9 @@
-"""``outcome show PATH``: what an artefact is, who made it and how big it is."""
+"""``outcome show PATH``: what an artefact is, who made it and how big it is.
+
+A folder is checked against its manifest first (every file present, none extra, sizes and
+sha256 equal), and a file against its folder's; ``outcome verify`` also decodes every page
+and chunk.
+"""
 
 from __future__ import annotations
 
@@ -11,6 +16,7 @@ from rich.table import Table
 
 from pipeline.artefacts import read_provenance
 from pipeline.errors import SchemaError
+from pipeline.manifest import check_listed_file, find_manifest_folder, folder_manifest
 from pipeline.mcap_io import summarise_mcap
 from pipeline.provenance import Provenance
 
@@ -58,6 +64,8 @@ def show(path: Path, console: Console) -> None:
     if not path.exists():
         raise SchemaError(f"{path}: no such file or folder")
     if path.is_dir():
+        if find_manifest_folder(path) is not None:
+            folder_manifest(path, hashed=True)
         files = sorted(p for p in path.rglob("*") if p.suffix in ARTEFACT_SUFFIXES and not p.name.startswith("."))
         if not files:
             raise SchemaError(f"{path}: no .parquet or .mcap artefacts in this folder")
@@ -67,6 +75,8 @@ def show(path: Path, console: Console) -> None:
         if len(mcaps) > 1:
             console.print(f"... and {len(mcaps) - 1} more MCAP shards like {mcaps[0].name}")
         return
+    if path.suffix in ARTEFACT_SUFFIXES:
+        check_listed_file(path, hashed=True)
     if path.suffix == ".parquet":
         _show_parquet(path, console)
     elif path.suffix == ".mcap":

@@ -76,6 +76,11 @@ def test_dvc_repro_builds_the_pipeline_from_params(tmp_path):
     scores = bench.model_scores(tmp_path)
     assert len(scores) == len(list((tmp_path / "models").glob("**/metrics.json"))) >= 4
     assert all(0.0 <= entry["validation"] <= 1.0 for entry in scores.values())
+    # Every byte of every artefact reads back: manifests, page and chunk checksums, provenance chain.
+    verified = subprocess.run([str(Path(sys.executable).parent / "outcome"), "verify", "--all"], cwd=tmp_path,
+                              capture_output=True, text=True)
+    assert verified.returncode == 0, verified.stdout + verified.stderr
+    assert "no problems" in verified.stderr
     again = _dvc(tmp_path, "repro")
     assert again.returncode == 0 and "didn't change" in again.stdout
     # A parameter change re-runs exactly the stages that depend on it.
