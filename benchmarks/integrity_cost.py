@@ -44,7 +44,7 @@ def _run(tree: Path, stage: str, task: str, root: Path) -> tuple[float, float]:
     env = {**os.environ, "PYTHONPATH": str(tree), "OUTCOME_WORKERS": "0"}
     code = "import sys; from cli.main import main; sys.exit(main(sys.argv[1:]))"
     cpu, wall = _child_cpu_s(), time.perf_counter()
-    done = subprocess.run([sys.executable, "-c", code, "run", stage, "--task", task, "--root", str(root)],
+    done = subprocess.run([sys.executable, "-c", code, "run", stage, "--task", task, "--root", str(root)], check=False,
                           cwd=tree, env=env, capture_output=True, text=True)
     if done.returncode:
         raise SystemExit(f"{stage} of {task} with {tree} failed:\n{done.stderr[-3000:]}")

@@ -56,7 +56,7 @@ class Holder:
     command: str = ""
 
     @classmethod
-    def me(cls) -> "Holder":
+    def me(cls) -> Holder:
         pid = os.getpid()
         return cls(pid, socket.gethostname(), _start_ticks(pid), time.strftime("%Y-%m-%d %H:%M:%S"),
                    " ".join(Path(sys.argv[0]).name.split() + sys.argv[1:])[:300])

@@ -183,7 +183,7 @@ class Manifest:
             problems.append(f"{self.folder / name}: not listed in {self.path} (a file its stage did not write)")
         return problems
 
-    def check(self, hashed: bool | Iterable[Path] = False) -> "Manifest":
+    def check(self, hashed: bool | Iterable[Path] = False) -> Manifest:
         """Fail with every problem :meth:`find_problems` finds, naming each file; return self."""
         problems = self.find_problems(hashed)
         if problems:

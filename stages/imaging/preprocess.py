@@ -40,8 +40,8 @@ import pyarrow.parquet as pq
 from pipeline.arrays import row_views
 from pipeline.artefacts import check_schema, read_parquet, read_provenance, write_parquet
 from pipeline.atomic import staged_dir, write_bytes_atomic
-from pipeline.manifest import check_listed_file, folder_manifest
 from pipeline.errors import ConfigError, InputError, SchemaError
+from pipeline.manifest import check_listed_file, folder_manifest
 from pipeline.params import params_hash
 from pipeline.provenance import Provenance, file_digest
 from pipeline.runner import Shard, episode_rng, run_shards

@@ -38,8 +38,8 @@ import pyarrow.parquet as pq
 
 from pipeline.artefacts import read_parquet, write_parquet
 from pipeline.atomic import staged_dir, write_bytes_atomic
-from pipeline.manifest import folder_manifest
 from pipeline.errors import SchemaError
+from pipeline.manifest import folder_manifest
 from pipeline.params import params_hash
 from pipeline.provenance import Provenance, file_digest
 from pipeline.runner import run_shards

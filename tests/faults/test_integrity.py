@@ -39,7 +39,7 @@ def _env() -> dict[str, str]:
 
 
 def _outcome(*args) -> subprocess.CompletedProcess:
-    return subprocess.run([OUTCOME, *map(str, args)], capture_output=True, text=True, env=_env(), timeout=600)
+    return subprocess.run([OUTCOME, *map(str, args)], check=False, capture_output=True, text=True, env=_env(), timeout=600)
 
 
 @pytest.fixture(scope="module")
@@ -89,7 +89,7 @@ def test_a_deleted_depth_shard_stops_preprocess_naming_it(copy, capsys):
 
 
 def test_a_deleted_preprocessed_shard_stops_training_data_naming_it(copy):
-    shard = sorted(copy.preprocessed_dir.glob("shard-*.parquet"))[0]
+    shard = min(copy.preprocessed_dir.glob("shard-*.parquet"))
     shard.unlink()
     with pytest.raises(SchemaError, match=f"{shard.name}: missing"):
         PreprocessedDataset(copy.preprocessed_dir, target="image")
@@ -103,7 +103,7 @@ def test_an_extra_file_in_a_folder_is_named(copy, capsys):
 
 
 def test_a_flipped_byte_in_a_parquet_page_is_found_by_readers_and_verify(copy):
-    shard = sorted(copy.preprocessed_dir.glob("shard-*.parquet"))[0]
+    shard = min(copy.preprocessed_dir.glob("shard-*.parquet"))
     _flip_byte(shard, 0.3)
     with pytest.raises(SchemaError, match="contents changed"):
         PreprocessedDataset(copy.preprocessed_dir, target="image")
@@ -184,7 +184,7 @@ def test_an_old_folder_that_cannot_be_deleted_is_not_lost(tmp_path):
     with staged_dir(final) as out:
         (out / "old.txt").write_text("old")
     pinned = final / "old.txt"
-    if subprocess.run(["chattr", "+i", str(pinned)], capture_output=True).returncode != 0:
+    if subprocess.run(["chattr", "+i", str(pinned)], check=False, capture_output=True).returncode != 0:
         pytest.skip("chattr +i is not available here (needs root and a file system with attributes)")
     try:
         with staged_dir(final) as out:
