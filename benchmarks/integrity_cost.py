@@ -7,8 +7,13 @@ times. Every run is a fresh ``outcome`` process in one worker (``--workers 0``),
 CPU seconds (user + system, import included: the stage as ``dvc repro`` runs it) and its
 wall seconds.
 
+The side-by-side ratios carry the host's noise (a few per cent on these two cores), so the
+benchmark also times, in this process, what the integrity work itself costs on this tree's
+outputs: writing each folder's manifest (every file hashed) and a reader's full check of it
+(sha256 of every file), as a share of the stage's median CPU time.
+
 The last line of output is one JSON object: the median CPU and wall seconds per stage and
-side, the ratios of this tree to the base, and the bytes each stage wrote.
+side, the ratios of this tree to the base, the direct costs and the bytes each stage wrote.
 
     python benchmarks/integrity_cost.py --base be1e928
     python benchmarks/integrity_cost.py --base be1e928 --task stacking --episodes 200 --rounds 5
@@ -29,6 +34,8 @@ from pathlib import Path
 
 import yaml
 from harness import REPO, machine
+
+from pipeline.manifest import build_manifest, folder_manifest
 
 STAGES = ("render", "preprocess")
 SETUP = ("simulate", "features")
@@ -99,11 +106,21 @@ def main() -> None:
                                 sum(medians["base"][s][kind] for s in STAGES), 3) for kind in ("cpu", "wall")}
             paths = {"render": "depth", "preprocess": "preprocessed"}
             written = {stage: _size(roots["this"] / "datasets" / args.task / folder) for stage, folder in paths.items()}
+            direct = {}
+            build_manifest(roots["this"] / "datasets" / args.task / "preprocessed")  # imports, not timed
+            for stage, folder in paths.items():
+                out = roots["this"] / "datasets" / args.task / folder
+                started = time.process_time()
+                build_manifest(out)
+                folder_manifest(out, hashed=True)
+                spent = time.process_time() - started
+                direct[stage] = {"manifest_and_check_cpu_s": round(spent, 3),
+                                 "share_of_stage": round(spent / medians["this"][stage]["cpu"], 4)}
         finally:
             subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(base_tree)], check=False)
     print(json.dumps({"benchmark": "integrity_cost", "machine": machine(), "base": args.base, "task": args.task,
                       "episodes": args.episodes, "rounds": args.rounds, "median_s": medians, "ratio": ratios,
-                      "ratio_render_and_preprocess": both, "bytes_written": written}))
+                      "ratio_render_and_preprocess": both, "direct": direct, "bytes_written": written}))
 
 
 if __name__ == "__main__":
