@@ -6,7 +6,8 @@ writes whole but that has no manifest is a problem too. For each Parquet file: i
 provenance readable and every data page decoded with its CRC checked. For each MCAP file:
 every record read, with the chunk and data-section CRCs checked, and a summary section
 present. For each artefact's provenance: every recorded input still on disk with the
-recorded sha256 (the provenance chain). Exit status 1 when any problem is found.
+recorded sha256 (the provenance chain); for each checkpoint (``model.pt``), the same of the
+data it was trained on. Exit status 1 when any problem is found.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from pipeline.errors import FactoryError, SchemaError
 from pipeline.manifest import MANIFEST_NAME, find_manifest_folder, load_manifest
 from pipeline.provenance import file_digest
 
-ARTEFACT_SUFFIXES = (".parquet", ".mcap")
+ARTEFACT_SUFFIXES = (".parquet", ".mcap", ".pt")
 TOP_FOLDERS = ("datasets", "models")  # what --all covers, under the project root
 
 
@@ -86,8 +87,20 @@ def _check_mcap(path: Path) -> None:
         raise SchemaError("no summary section (was it written completely?)")
 
 
+def _recorded_inputs(path: Path) -> dict[str, str]:
+    """The inputs (path under the root -> sha256) an artefact or a checkpoint records."""
+    if path.suffix != ".pt":
+        return read_provenance(path).inputs
+    import torch
+
+    payload = torch.load(path, map_location="cpu", weights_only=True)
+    if not isinstance(payload, dict):
+        raise SchemaError("not an outcome-factory checkpoint")
+    return dict(payload.get("data") or {})
+
+
 def _check_provenance(path: Path, root: Path, digest) -> Iterator[str]:
-    for name, recorded in sorted(read_provenance(path).inputs.items()):
+    for name, recorded in sorted(_recorded_inputs(path).items()):
         source = root / name
         if not source.exists():
             yield f"{path}: its input {name} is gone (rebuild {path.name}'s stage, or its inputs)"
@@ -136,7 +149,8 @@ def verify(targets: list[Path], root: Path, console: Console) -> Findings:
             findings.files += 1
             findings.bytes += path.stat().st_size
             try:
-                (_check_mcap if path.suffix == ".mcap" else _check_parquet)(path)
+                if path.suffix != ".pt":
+                    (_check_mcap if path.suffix == ".mcap" else _check_parquet)(path)
                 findings.problems += list(_check_provenance(path, root, digest))
             except Exception as error:  # noqa: BLE001 - every way a file can be damaged is reported, one line each
                 reason = str(error).removeprefix(f"{path}: ")
