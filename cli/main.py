@@ -5,11 +5,18 @@ runs one stage (``dvc.yaml``'s commands are this same command); ``outcome show P
 prints an artefact's schema, provenance and row counts; ``outcome list`` the registered
 stages and tasks; ``outcome scores`` the trained models' scores, family by family of the
 robustness suite; ``outcome modes|label|report TASK`` serve the labellers. User errors print one readable message and exit with status 2.
+
+A user error is a :class:`~pipeline.errors.FactoryError`, or an ``OSError`` of the machine
+rather than of the code (no permission, a read-only file system, a full disk or quota):
+one line ``error: FILE: REASON (what to do)``. ``--debug`` (or ``OUTCOME_DEBUG=1``) lets
+both through with their traceback; any other exception is a bug and always keeps it.
 """
 
 from __future__ import annotations
 
 import argparse
+import errno
+import os
 import sys
 from pathlib import Path
 
@@ -18,9 +25,39 @@ from rich.text import Text
 
 from pipeline.errors import FactoryError
 from pipeline.paths import find_root
-from pipeline.runner import SCHEDULER_ENV
+from pipeline.runner import NO_WORKERS_TIMEOUT_ENV, NO_WORKERS_TIMEOUT_S, SCHEDULER_ENV
 
 EXIT_USER_ERROR = 2
+DEBUG_ENV = "OUTCOME_DEBUG"  # 1: tracebacks for user errors too, as --debug
+
+_FOLDER_ADVICE = "make it writable for this user, or set a different --root"
+_DISK_ADVICE = "the disk is full: free space or set a different --root"
+# errno -> what to do, for the OSErrors that the machine causes and the user can fix.
+OS_ADVICE = {
+    errno.EACCES: f"no permission: {_FOLDER_ADVICE}",
+    errno.EPERM: f"not permitted (an immutable or protected file or folder): {_FOLDER_ADVICE}",
+    errno.EROFS: f"the output folder is read-only: {_FOLDER_ADVICE}",
+    errno.ENOSPC: _DISK_ADVICE,
+    errno.EDQUOT: "the disk quota is used up: free space or set a different --root",
+    errno.EFBIG: "the file system refuses a file this large: set a different --root",
+    errno.EMFILE: "too many open files: raise the limit (ulimit -n) or use fewer --workers",
+    errno.ENFILE: "too many open files on the machine: close some programs or use fewer --workers",
+    errno.ENAMETOOLONG: "a path is too long for the file system: use a shorter --root",
+}
+
+
+def os_error_line(error: OSError) -> str | None:
+    """``FILE: REASON (what to do)`` for an OSError that the machine causes; None for others."""
+    advice = OS_ADVICE.get(error.errno)
+    if advice is None:
+        return None
+    where = error.filename if error.filename is not None else error.filename2
+    reason = error.strerror or os.strerror(error.errno)
+    return (f"{os.fsdecode(where)}: " if where is not None else "") + f"{reason} ({advice})"
+
+
+def _debugging(args: argparse.Namespace) -> bool:
+    return bool(getattr(args, "debug", False)) or os.environ.get(DEBUG_ENV, "") not in ("", "0")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -44,7 +81,11 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--workers", type=int, default=None,
                      help="dask worker processes of the local cluster (default: one per core; 0: run in this process)")
     run.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                     help=f"run on an existing dask.distributed scheduler (default: ${SCHEDULER_ENV}, else a local cluster)")
+                     help=f"run on an existing dask.distributed scheduler, tcp://HOST:PORT (default: ${SCHEDULER_ENV}, "
+                          "else a local cluster)")
+    run.add_argument("--no-workers-timeout", type=float, default=None, metavar="SECONDS",
+                     help=f"fail when the cluster has had no worker for SECONDS (default: ${NO_WORKERS_TIMEOUT_ENV}, "
+                          f"else {NO_WORKERS_TIMEOUT_S:g})")
     run.add_argument("--root", type=Path, default=None, metavar="DIR",
                      help="project root holding params.yaml; outputs go under DIR/datasets and DIR/models "
                           "(default: the nearest folder with dvc.yaml or params.yaml)")
@@ -106,6 +147,10 @@ def _parser() -> argparse.ArgumentParser:
                               "else of ROOT)")
     predict.add_argument("--root", type=Path, default=None, metavar="DIR")
     predict.add_argument("--json", action="store_true", help="print one JSON object")
+    debug_help = f"print the full traceback of an error (also ${DEBUG_ENV}=1)"
+    parser.add_argument("--debug", action="store_true", help=debug_help)
+    for sub in commands.choices.values():  # 'outcome run ... --debug' works as well as 'outcome --debug run ...'
+        sub.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=debug_help)
     return parser
 
 
@@ -158,7 +203,15 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 label_command(root, args.task, args.mode, args.action, out)
     except FactoryError as error:
+        if _debugging(args):
+            raise
         console.print(Text.assemble(("error: ", "bold red"), str(error)), soft_wrap=True)
+        return EXIT_USER_ERROR
+    except OSError as error:
+        line = os_error_line(error)
+        if line is None or _debugging(args):
+            raise
+        console.print(Text.assemble(("error: ", "bold red"), line), soft_wrap=True)
         return EXIT_USER_ERROR
     except KeyboardInterrupt:
         console.print(Text("interrupted", style="red"))

@@ -88,8 +88,12 @@ def run_stage(args: argparse.Namespace, console: Console) -> None:
     if args.task:
         task_params(params, args.task)
     source = variant_source(spec, params, args.variant, args.task)
-    runner = RunnerOptions(workers=args.workers, scheduler=args.scheduler)
-    runner.resolved_workers()  # a bad --workers fails here, before any work
+    runner = RunnerOptions(workers=args.workers, scheduler=args.scheduler,
+                           no_workers_timeout_s=args.no_workers_timeout)
+    # A bad --workers, scheduler address or --no-workers-timeout fails here, before any work.
+    runner.resolved_workers()
+    runner.resolved_scheduler()
+    runner.resolved_no_workers_timeout()
     dvc = spec.dvc_stage_for(args.task, TASKS.get(args.task).kind if args.task else None, source)
     # The stage sees the params keys its dvc.yaml stage tracks, and no others (a stage that
     # DVC does not run sees them all).

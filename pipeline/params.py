@@ -157,6 +157,11 @@ def read_yaml(path: Path) -> dict[str, Any]:
         text = Path(path).read_text()
     except FileNotFoundError:
         raise ConfigError(f"{path}: parameter file not found") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a folder; expected a parameter file (YAML), "
+                          f"e.g. {Path(path) / 'params.yaml'}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a text file; expected a parameter file (YAML)") from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as error:

@@ -6,6 +6,12 @@ ADDRESS`` or the ``DASK_SCHEDULER_ADDRESS`` environment variable runs the same s
 an existing cluster instead. ``--workers 0`` (or ``OUTCOME_WORKERS=0``) runs the shards
 in this process, for debugging with a plain traceback.
 
+Cluster faults: a scheduler address is checked before any work (``tcp://HOST:PORT``), and
+a stage whose cluster has had no worker for ``no_workers_timeout_s`` (``--no-workers-timeout``,
+``OUTCOME_NO_WORKERS_TIMEOUT``, default 300 s; an execution setting, not a dataset
+parameter, so it is not in ``params.yaml``) stops with a :class:`StageError` naming the
+scheduler and the shards still pending, instead of waiting for workers that never come.
+
 Determinism: an episode's randomness depends only on (global seed, task, episode index)
 (:func:`episode_rng`), never on the shard or worker that runs it, and results are put
 back in shard order, so a dataset is identical whatever the shard size, worker count or
@@ -18,6 +24,8 @@ import contextlib
 import hashlib
 import logging
 import os
+import re
+import time
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -33,6 +41,21 @@ R = TypeVar("R")
 
 SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
 WORKERS_ENV = "OUTCOME_WORKERS"  # default worker count when --workers is not given (0: in-process)
+NO_WORKERS_TIMEOUT_ENV = "OUTCOME_NO_WORKERS_TIMEOUT"  # seconds without any worker before a stage fails
+NO_WORKERS_TIMEOUT_S = 300.0
+SCHEDULER_FORMAT = "tcp://HOST:PORT (e.g. tcp://10.0.0.5:8786)"
+# What distributed.comm accepts: an optional protocol, a host name, IPv4 or [IPv6] address, and a port.
+_ADDRESS = re.compile(r"^(?:(?:tcp|tls|ucx|ws|wss)://)?(?:[A-Za-z0-9_.-]+|\[[0-9A-Fa-f:.]+\]):[0-9]{1,5}$")
+
+
+def check_scheduler_address(address: str, source: str) -> str:
+    """``address`` if it has the form of a dask scheduler address; a :class:`ConfigError` naming
+    ``source`` (``--scheduler`` or the environment variable) and the expected form otherwise."""
+    text = address.strip()
+    port = text.rsplit(":", 1)[-1]
+    if not _ADDRESS.match(text) or not 0 < int(port) < 65536:
+        raise ConfigError(f"{source} {address!r}: not a dask scheduler address; expected {SCHEDULER_FORMAT}")
+    return text
 
 
 @dataclass(frozen=True)
@@ -83,9 +106,30 @@ class RunnerOptions:
     workers: int | None = None
     scheduler: str | None = None
     retries: int = 2
+    no_workers_timeout_s: float | None = None  # None: $OUTCOME_NO_WORKERS_TIMEOUT, else NO_WORKERS_TIMEOUT_S
 
     def resolved_scheduler(self) -> str | None:
-        return self.scheduler or os.environ.get(SCHEDULER_ENV) or None
+        """The scheduler address (checked), or None for a local cluster or in-process run."""
+        if self.scheduler:
+            return check_scheduler_address(self.scheduler, "--scheduler")
+        if os.environ.get(SCHEDULER_ENV):
+            return check_scheduler_address(os.environ[SCHEDULER_ENV], f"${SCHEDULER_ENV}")
+        return None
+
+    def resolved_no_workers_timeout(self) -> float:
+        """Seconds a cluster may have no worker before the stage fails."""
+        value: float | str | None = self.no_workers_timeout_s
+        source = "--no-workers-timeout"
+        if value is None:
+            value = os.environ.get(NO_WORKERS_TIMEOUT_ENV) or NO_WORKERS_TIMEOUT_S
+            source = f"${NO_WORKERS_TIMEOUT_ENV}"
+        try:
+            seconds = float(value)
+        except ValueError:
+            seconds = float("nan")
+        if not seconds > 0 or seconds == float("inf"):
+            raise ConfigError(f"{source} {value!r}: expected a positive number of seconds")
+        return seconds
 
     def resolved_workers(self) -> int:
         if self.workers is None:
@@ -102,17 +146,23 @@ class RunnerOptions:
 
 
 @contextlib.contextmanager
-def local_cluster(n_workers: int, dashboard_address: str | None = None) -> Iterator[Any]:
+def local_cluster(n_workers: int, dashboard_address: str | None = None,
+                  no_workers_timeout_s: float | None = None) -> Iterator[Any]:
     """A LocalCluster of ``n_workers`` processes with one thread each, as the stages use it.
 
-    Benchmarks start theirs here too, so they time the same set-up.
+    Benchmarks start theirs here too, so they time the same set-up. ``no_workers_timeout_s``:
+    the scheduler's ``distributed.scheduler.no-workers-timeout`` (tasks fail after so long
+    without a worker that could run them).
     """
     import dask
     from distributed import LocalCluster
 
     # dask's statistical profiler samples every worker's stack each 10 ms, which costs
     # a noticeable share of a render frame's CPU (docs/performance.md); the factory never reads those profiles.
-    with dask.config.set({"distributed.worker.profile.enabled": False}), LocalCluster(
+    config: dict[str, Any] = {"distributed.worker.profile.enabled": False}
+    if no_workers_timeout_s is not None:
+        config["distributed.scheduler.no-workers-timeout"] = f"{no_workers_timeout_s}s"
+    with dask.config.set(config), LocalCluster(
         n_workers=n_workers, threads_per_worker=1, processes=True,
         dashboard_address=dashboard_address, silence_logs=logging.ERROR,
     ) as cluster:
@@ -129,11 +179,13 @@ def dask_client(options: RunnerOptions) -> Iterator[Any]:
         try:
             client = Client(address, timeout="20s")
         except (OSError, TimeoutError) as error:
-            raise StageError(f"cannot reach the dask scheduler at {address!r}: {error}") from None
+            raise StageError(f"cannot reach the dask scheduler at {address!r}: {error}; expected a running "
+                             f"scheduler at {SCHEDULER_FORMAT} (start one with 'dask scheduler')") from None
         with client:
             yield client
         return
-    with local_cluster(options.resolved_workers()) as cluster, Client(cluster) as client:
+    timeout = options.resolved_no_workers_timeout()
+    with local_cluster(options.resolved_workers(), no_workers_timeout_s=timeout) as cluster, Client(cluster) as client:
         yield client
 
 
@@ -199,8 +251,6 @@ def _run_dask(
     failures: list[str],
     advance: Callable[[int], None],
 ) -> Iterator[tuple[Shard, R]]:
-    from distributed import as_completed
-
     with dask_client(options) as client, warnings.catch_warnings():
         # Some shards carry their input bytes (a 20 MB depth file), so that a remote
         # scheduler needs no shared file system; dask warns about each such large graph.
@@ -209,7 +259,8 @@ def _run_dask(
             client.submit(fn, shard, key=f"shard-{shard.index}-{os.getpid()}-{id(fn)}", retries=options.retries, pure=False): shard
             for shard in shards
         }
-        for future in as_completed(futures):
+        timeout = options.resolved_no_workers_timeout()
+        for future in _completed(client, futures, timeout):
             shard = futures.pop(future)
             advance(len(shard.episodes))
             if future.status == "error":
@@ -219,3 +270,33 @@ def _run_dask(
             result = future.result()
             future.release()
             yield shard, result
+
+
+def _completed(client: Any, futures: dict[Any, Shard], timeout_s: float) -> Iterator[Any]:
+    """``futures`` as they complete; a :class:`StageError` naming the scheduler and the pending
+    shards once the cluster has had no worker for ``timeout_s`` (dask would wait for ever)."""
+    from distributed import wait
+
+    poll_s = min(1.0, timeout_s / 4)
+    pending = set(futures)
+    no_workers_since: float | None = None
+    while pending:
+        try:
+            done, pending = wait(pending, timeout=poll_s, return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            done = set()
+        if done:
+            no_workers_since = None
+            yield from sorted(done, key=lambda f: futures[f].index)
+            continue
+        if client.scheduler_info(n_workers=1)["workers"]:
+            no_workers_since = None
+        elif no_workers_since is None:
+            no_workers_since = time.monotonic()
+        elif time.monotonic() - no_workers_since >= timeout_s:
+            left = sorted((futures[f] for f in pending), key=lambda s: s.index)
+            client.cancel(list(pending))
+            raise StageError(
+                f"the dask cluster at {client.scheduler.address} has had no worker for {timeout_s:g} s "
+                f"(--no-workers-timeout, ${NO_WORKERS_TIMEOUT_ENV}); {len(left)} shard(s) pending: "
+                f"{', '.join(s.describe() for s in left)}. Start workers (dask worker ADDRESS) and run the stage again")
