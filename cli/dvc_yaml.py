@@ -127,13 +127,13 @@ def dvc_yaml_command(root: Path, write: bool, check: bool, console: Console) -> 
     if write:
         changed = not path.exists() or path.read_text() != text
         path.write_text(text)
-        console.print(f"{path}: {'written' if changed else 'already current'}")
+        console.print(f"{path}: {'written' if changed else 'already current'}", markup=False)
         return 0
     if check:
         if path.exists() and path.read_text() == text:
-            console.print(f"{path}: current")
+            console.print(f"{path}: current", markup=False)
             return 0
-        console.print(f"{path}: out of date with the stage catalogue; run 'outcome dvc-yaml --write'")
+        console.print(f"{path}: out of date with the stage catalogue; run 'outcome dvc-yaml --write'", markup=False)
         return 1
     console.print(text, markup=False, highlight=False, soft_wrap=True, end="")
     return 0

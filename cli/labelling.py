@@ -6,6 +6,7 @@ from pathlib import Path
 
 from rich.console import Console
 from rich.table import Table
+from rich.text import Text
 
 from pipeline.paths import TaskPaths
 from stages.modes.catalogue import mode_keys, read_catalogue
@@ -24,21 +25,24 @@ def modes_command(root: Path, task: str, console: Console) -> None:
     catalogue = read_catalogue(paths.modes_dir / "modes.json")
     labels = read_labels(paths.labels)
     counts = catalogue["counts"]
+    # Labels, mode keys and paths are printed as they are, never read as rich markup.
     table = Table("key", "size", "share", "sets it apart (vs other failures)", "corrective action",
-                  title=f"{task}: {counts['placements']} placements, {counts['failures']} failures")
+                  title=Text(f"{task}: {counts['placements']} placements, {counts['failures']} failures"))
     total = max(counts["placements"], 1)
 
-    def action(key: str) -> str:
-        return labels.get(key) or f"[bold red]{UNLABELLED}[/]"
+    def action(key: str) -> Text:
+        return Text(labels[key]) if labels.get(key) else Text(UNLABELLED, style="bold red")
 
     table.add_row("success", str(counts["success"]), f"{counts['success'] / total:.1%}", "the instructor's rule", action("success"))
     for mode in catalogue["modes"]:
-        table.add_row(mode["key"], str(mode["size"]), f"{mode['size'] / total:.1%}", _words(mode["sets_apart"]), action(mode["key"]))
+        table.add_row(Text(str(mode["key"])), str(mode["size"]), f"{mode['size'] / total:.1%}",
+                      Text(_words(mode["sets_apart"])), action(mode["key"]))
     table.add_row("[dim]noise[/]", str(counts["noise"]), f"{counts['noise'] / total:.1%}", "[dim]outliers, not a mode[/]", "[dim]-[/]")
     console.print(table)
     orphans, _ = check_labels(labels, mode_keys(catalogue))
     if orphans:
-        console.print(f"[yellow]labels for modes that no longer exist:[/] {', '.join(orphans)} ({paths.labels})")
+        console.print(Text.assemble(("labels for modes that no longer exist:", "yellow"),
+                                    f" {', '.join(orphans)} ({paths.labels})"))
 
 
 def label_command(root: Path, task: str, key: str, action: str, console: Console) -> None:
@@ -47,4 +51,4 @@ def label_command(root: Path, task: str, key: str, action: str, console: Console
     paths = TaskPaths(root, task)
     keys = mode_keys(read_catalogue(paths.modes_dir / "modes.json"))
     set_label(paths.labels, keys, key, action)
-    console.print(f"{paths.labels}: {key} -> {action.strip()}")
+    console.print(Text(f"{paths.labels}: {key} -> {action.strip()}"))

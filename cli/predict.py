@@ -31,6 +31,7 @@ import cv2
 import numpy as np
 import torch
 from rich.table import Table
+from rich.text import Text
 
 from pipeline.errors import InputError
 from pipeline.paths import TaskPaths
@@ -248,15 +249,17 @@ def print_prediction(result: dict[str, Any], as_json: bool, console) -> None:
         print(json.dumps(result))
         return
     word = "probability" if result["kind"] == "classifier" else "share of mode pixels"
-    table = Table("mode", word, "corrective action", title=f"{result['image']} ({result['task']}, {result['kind']})")
+    # Paths, mode names and labels are printed as they are, never read as rich markup.
+    table = Table("mode", word, "corrective action", title=Text(f"{result['image']} ({result['task']}, {result['kind']})"))
     for mode, p in sorted(result["probabilities"].items(), key=lambda kv: -kv[1]):
-        table.add_row(mode, f"{p:.3f}", "")
+        table.add_row(Text(mode), f"{p:.3f}", "")
     console.print(table)
-    console.print(f"most likely: [bold]{result['mode']}[/] -> {result['action'] or 'UNLABELLED'}")
+    console.print(Text.assemble("most likely: ", (result["mode"], "bold"), f" -> {result['action'] or 'UNLABELLED'}"))
 
 
 def warn_unlabelled(result: dict[str, Any], console) -> None:
     """A warning naming the model's modes that have no corrective action in the labels used."""
     if result["unlabelled"]:
-        console.print(f"[yellow]warning:[/] {len(result['unlabelled'])} mode(s) without a corrective action in "
-                      f"{result['labels']}: {', '.join(result['unlabelled'])} (outcome label {result['task']} MODE ACTION)")
+        console.print(Text.assemble(("warning:", "yellow"), f" {len(result['unlabelled'])} mode(s) without a corrective "
+                                    f"action in {result['labels']}: {', '.join(result['unlabelled'])} "
+                                    f"(outcome label {result['task']} MODE ACTION)"))

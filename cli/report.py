@@ -131,5 +131,5 @@ def report_command(root: Path, task: str, out: Path | None, examples: int, conso
     params = load_project_params(root / "params.yaml")
     out = out or root / "reports" / f"{task}.html"
     write_report(root, task, params.simulate.physics, out, examples, console)
-    console.print(f"report written to {out}")
+    console.print(f"report written to {out}", markup=False)
     return out

@@ -12,6 +12,7 @@ from typing import Any
 
 from rich.console import Console
 from rich.table import Table
+from rich.text import Text
 
 from cli.code_deps import PROJECT_PACKAGES
 from pipeline.errors import FactoryError
@@ -106,9 +107,10 @@ def run_stage(args: argparse.Namespace, console: Console) -> None:
     summary = run(ctx)
     log_imports(spec.name, args.task, args.variant, set(sys.modules) - loaded)
     title = spec.name + (f" {args.task}" if args.task else "") + (f" (variant {args.variant})" if args.variant else "")
-    table = Table(title=title, show_header=False)
+    # Summary values come from the stage (paths, names from params): printed as they are, not as markup.
+    table = Table(title=Text(title), show_header=False)
     for key, value in summary.items():
-        table.add_row(str(key), str(value))
+        table.add_row(Text(str(key)), Text(str(value)))
     table.add_row("wall time", f"{time.perf_counter() - started:.1f} s")
     console.print(table)
 
