@@ -6,9 +6,11 @@ import functools
 import hashlib
 import json
 import subprocess
-from dataclasses import asdict, dataclass, field
+from dataclasses import MISSING, asdict, dataclass, field
 from importlib import metadata
 from pathlib import Path
+
+from pipeline.errors import SchemaError
 
 PACKAGE = "outcome-factory"
 METADATA_KEY = "outcome_factory"  # Parquet key-value metadata key / MCAP metadata record name
@@ -71,7 +73,23 @@ class Provenance:
 
     @classmethod
     def from_json(cls, text: str) -> "Provenance":
-        data = json.loads(text)
+        """The provenance in ``text``; a :class:`SchemaError` saying what is wrong (callers prefix the file)."""
+        try:
+            data = json.loads(text)
+        except (json.JSONDecodeError, UnicodeDecodeError) as error:
+            raise SchemaError(f"provenance is not valid JSON ({error})") from None
+        if not isinstance(data, dict):
+            raise SchemaError(f"provenance is not a JSON object but {type(data).__name__}")
+        fields = cls.__dataclass_fields__.values()
+        missing = [f.name for f in fields if f.name not in data and f.default is MISSING and f.default_factory is MISSING]
+        if missing:
+            raise SchemaError(f"provenance lacks {', '.join(map(repr, missing))}; not an artefact of this pipeline")
+        types = {"schema": (str, "a string"), "schema_version": (int, "an integer"), "stage": (str, "a string"),
+                 "params_hash": (str, "a string"), "inputs": (dict, "a mapping of path to sha256"),
+                 "package_version": (str, "a string"), "git_revision": (str, "a string")}
+        for name, (kind, expected) in types.items():
+            if name in data and (not isinstance(data[name], kind) or isinstance(data[name], bool)):
+                raise SchemaError(f"provenance {name!r} is {data[name]!r}, expected {expected}")
         return cls(**{k: data[k] for k in cls.__dataclass_fields__ if k in data})
 
     def for_schema(self, name: str, version: int) -> "Provenance":
