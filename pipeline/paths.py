@@ -2,15 +2,43 @@
 
 The stage declarations (:mod:`pipeline.stage`) name their deps and outs through
 :data:`TEMPLATE`, and ``dvc.yaml`` is generated from them, so the two always agree.
+
+:func:`relative_base` is the folder that relative settings (a task's ``assets_dir``) are
+taken from: the working directory of the process that submitted the running shard
+(:func:`relative_to`; the runner ships it with every shard), so a worker of an external
+cluster started in another working directory reads the same folder as the submitting one.
 """
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
+from contextvars import ContextVar
 from dataclasses import dataclass
 from pathlib import Path
 
 ROOT_MARKERS = ("dvc.yaml", "params.yaml")
 BANDIT_DIR = Path("datasets") / "bandit"  # stage bandit's outputs, under the project root (it takes no task)
+
+
+_RELATIVE_BASE: ContextVar[Path | None] = ContextVar("relative_base", default=None)
+
+
+def relative_base() -> Path:
+    """The folder relative settings are taken from: the submitting process's working directory
+    while a shard of it runs (:func:`relative_to`), else this process's."""
+    return _RELATIVE_BASE.get() or Path.cwd()
+
+
+@contextlib.contextmanager
+def relative_to(folder: Path | str) -> Iterator[Path]:
+    """Run the block with relative settings taken from ``folder`` (see :func:`relative_base`)."""
+    resolved = Path(folder).resolve()
+    token = _RELATIVE_BASE.set(resolved)
+    try:
+        yield resolved
+    finally:
+        _RELATIVE_BASE.reset(token)
 
 
 def find_root(start: Path | None = None) -> Path:

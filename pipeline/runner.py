@@ -29,13 +29,14 @@ import time
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import Any, Generic, TypeVar
 
 import numpy as np
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from pipeline.errors import ConfigError, StageError
+from pipeline.paths import relative_to
 
 R = TypeVar("R")
 
@@ -231,6 +232,19 @@ def run_shards(
         raise StageError(f"{len(failures)} shard(s) failed after {options.retries} retries:\n" + "\n".join(failures))
 
 
+@dataclass(frozen=True)
+class InFolder(Generic[R]):
+    """``fn`` with relative settings (a task's ``assets_dir``) taken from ``folder``, the
+    submitting process's working directory, on whichever worker runs it."""
+
+    fn: Callable[[Shard], R]
+    folder: str
+
+    def __call__(self, shard: Shard) -> R:
+        with relative_to(self.folder):
+            return self.fn(shard)
+
+
 _FAILED = object()
 
 
@@ -255,6 +269,8 @@ def _run_dask(
         # Some shards carry their input bytes (a 20 MB depth file), so that a remote
         # scheduler needs no shared file system; dask warns about each such large graph.
         warnings.filterwarnings("ignore", message="Sending large graph", category=UserWarning)
+        # A worker's working directory is not this one: relative settings travel with the shards.
+        fn = InFolder(fn, os.getcwd())
         futures = {
             client.submit(fn, shard, key=f"shard-{shard.index}-{os.getpid()}-{id(fn)}", retries=options.retries, pure=False): shard
             for shard in shards

@@ -7,7 +7,10 @@ The repository carries that subset (the collision parts and ``meta.json`` of eve
 object, 0.7 MB); the full folders with the textured visual meshes live in
 ``../shared/assets/ycb/`` and work as well, chosen by a task's ``assets_dir`` setting.
 A relative ``assets_dir`` is resolved against the working directory, which is the
-project root under ``dvc repro`` and ``outcome run``.
+project root under ``dvc repro``; on a dask worker, against the working directory of the
+process that submitted the shard (:func:`pipeline.paths.relative_base`), so a worker of
+an external cluster started elsewhere reads the same folder. Only the setting itself, as
+written, goes into the tables.
 
 Mesh frame (``SOURCES.md`` section 2.4): the original YCB google_16k frame, z up, origin
 near the bottom but not centred; to stand an object on a surface at height h put its
@@ -28,6 +31,7 @@ import mujoco
 import numpy as np
 
 from pipeline.errors import InputError
+from pipeline.paths import relative_base
 
 DEFAULT_ASSETS_DIR = "assets/ycb"
 ASSETS_DIR_DOC = "folder of YCB object folders (meta.json + collision_NN.obj); relative: to the project root"
@@ -72,15 +76,21 @@ class YcbAsset:
         return float(np.linalg.norm(corners, axis=1).max())
 
 
+def assets_base() -> Path:
+    """What a relative ``assets_dir`` is relative to: the submitting process's working directory."""
+    return relative_base()
+
+
 def resolve_assets_dir(setting: str | Path, root: Path | None = None) -> Path:
-    """The assets folder of a setting, absolute; relative settings are taken from ``root`` (cwd).
+    """The assets folder of a setting, absolute; relative settings are taken from ``root``
+    (default: :func:`assets_base`).
 
     Raises:
         InputError: The folder does not exist or is not a folder.
     """
     path = Path(setting)
     if not path.is_absolute():
-        path = (root or Path.cwd()) / path
+        path = (root or assets_base()) / path
     if not path.is_dir():
         raise InputError(f"assets_dir: expected a folder of YCB objects (see assets/ycb/SOURCES.md), "
                          f"{str(path)!r} {'is not a folder' if path.exists() else 'does not exist'}")

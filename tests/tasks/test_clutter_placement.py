@@ -208,7 +208,7 @@ def _same(a, b) -> bool:
 def test_an_episode_does_not_depend_on_what_ran_before(sleep_m_s):
     p = _params(sleep_tolerance_m_s=sleep_m_s)
     run = lambda e: cp.simulate_clutter_episode(p, PHYSICS, e, episode_rng(0, TASK, e))  # noqa: E731
-    clutter_models.pool_scene.cache_clear()
+    clutter_models._pool_scene.cache_clear()
     alone = run(11)
     for e in range(4):
         run(e)

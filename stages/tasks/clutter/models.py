@@ -235,8 +235,13 @@ class PoolScene:
         return float(self.data.xpos[b][2] + (self.shapes[k].vertices @ self.data.xmat[b][6:9]).max())
 
 
-@functools.lru_cache(maxsize=4)
 def pool_scene(p: ClutterPlacementParams, physics: PhysicsParams) -> PoolScene:
+    """The task's pool model (cached per process and base folder of a relative ``assets_dir``)."""
+    return _pool_scene(p, physics, str(ycb.assets_base()))
+
+
+@functools.lru_cache(maxsize=4)
+def _pool_scene(p: ClutterPlacementParams, physics: PhysicsParams, base: str) -> PoolScene:
     big, c = p.container_scale[1], p.nominal_container
     largest = Container(0.0, 0.0, 0.0, c.inner_x_m * big, c.inner_y_m * big, c.height_m * big, c.wall_m)
     return PoolScene(largest, physics, scene_shapes(p), p.assets_dir, sleep_tolerance_m_s=p.sleep_tolerance_m_s)

@@ -32,9 +32,9 @@ CACHED_MODELS = 256  # per process; a model of the default assets holds about 1 
 
 
 @functools.lru_cache(maxsize=CACHED_MODELS)
-def _kind_pool(assets_dir: str, kinds: tuple[tuple[str, str], ...], physics: PhysicsParams) -> PoolScene:
-    """One body per entry of ``kinds`` (sorted (asset, collision) pairs, repeats allowed)."""
-    folder = str(ycb.resolve_assets_dir(assets_dir))
+def _kind_pool(assets_dir: str, folder: str, kinds: tuple[tuple[str, str], ...], physics: PhysicsParams) -> PoolScene:
+    """One body per entry of ``kinds`` (sorted (asset, collision) pairs, repeats allowed);
+    ``folder``: the setting ``assets_dir`` resolved (the cache tells projects apart by it)."""
     shapes = tuple(ObjectShape.of(ycb.load_asset(folder, asset), collision) for asset, collision in kinds)
     return PoolScene(_COMPILED_BIN, physics, shapes, assets_dir, "clutter_placement_render")
 
@@ -47,7 +47,7 @@ def render_scene(episode: dict, objects: list[dict], physics: PhysicsParams) -> 
     """
     kinds = [(row["asset"], row["collision"]) for row in objects]
     ordered = tuple(sorted(kinds))
-    pool = _kind_pool(episode["assets_dir"], ordered, physics)
+    pool = _kind_pool(episode["assets_dir"], str(ycb.resolve_assets_dir(episode["assets_dir"])), ordered, physics)
     free = list(range(len(ordered)))
     slot_of_object = []  # object i -> its pool body: the first unused body of its kind
     for kind in kinds:

@@ -8,7 +8,6 @@ ground plane is ``ground``. Units: metres, kilograms, seconds; world frame, z up
 from __future__ import annotations
 
 import functools
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,7 +18,7 @@ from pipeline.errors import InputError
 from stages.tasks.base import GROUND_RGBA
 from stages.tasks.physics import PhysicsParams, free_joint_addresses, pose_at_rest, set_sleep
 from stages.tasks.stacking.params import CONTACT_SOLIMP, StackingParams
-from stages.tasks.ycb import YcbAsset, add_box_body, load_asset, resolve_assets_dir
+from stages.tasks.ycb import YcbAsset, add_box_body, assets_base, load_asset, resolve_assets_dir
 
 STACK_RGBA = (0.6, 0.6, 0.6, 1.0)
 PLACED_RGBA = (0.25, 0.5, 0.85, 1.0)
@@ -29,9 +28,9 @@ PLACED_RGBA = (0.25, 0.5, 0.85, 1.0)
 
 
 @functools.lru_cache(maxsize=8)
-def asset_folder(setting: str, cwd: str) -> str:
-    """The absolute asset folder of a setting; ``cwd`` (the working directory) resolves a relative one."""
-    return str(resolve_assets_dir(setting, Path(cwd)))
+def asset_folder(setting: str, base: str) -> str:
+    """The absolute asset folder of a setting; ``base`` (:func:`~stages.tasks.ycb.assets_base`) resolves a relative one."""
+    return str(resolve_assets_dir(setting, Path(base)))
 
 
 @functools.lru_cache(maxsize=8)
@@ -49,7 +48,7 @@ def stacking_assets(p: StackingParams) -> dict[str, YcbAsset]:
     """
     names = tuple(sorted(set(p.stack_box_types) | set(p.placed_box_types)))
     try:
-        return cached_assets(asset_folder(p.assets_dir, os.getcwd()), names)
+        return cached_assets(asset_folder(p.assets_dir, str(assets_base())), names)
     except InputError as error:
         raise InputError(f"tasks.stacking.{error}" if str(error).startswith("assets_dir") else str(error)) from None
 

@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import functools
 import math
-import os
 from dataclasses import dataclass, field
 
 import mujoco
@@ -70,6 +69,7 @@ from stages.tasks.stacking.models import (
     stacking_assets,
 )
 from stages.tasks.stacking.scene import StackingParams, StackScene, nominal_stack, sample_scene
+from stages.tasks.ycb import assets_base
 
 PARK_Z_M = 1000.0  # the placed box falls freely from here while the stack settles: it never gets near
 STACK_MIN_SETTLE_S = 0.05  # contacts need a few steps to carry the stack before rest can be declared
@@ -180,7 +180,7 @@ def simulate_scene(scene: StackScene, p: StackingParams, physics: PhysicsParams,
     ``scene.assets`` must be those of ``p.assets_dir`` (the compiled model is cached by their names).
     """
     names = tuple(a.name for a in scene.assets)
-    sim = compiled_scene(asset_folder(p.assets_dir, os.getcwd()), names, physics.timestep_s, physics.integrator,
+    sim = compiled_scene(asset_folder(p.assets_dir, str(assets_base())), names, physics.timestep_s, physics.integrator,
                     physics.friction, p.contact_solimp, p.sleep_tolerance_m_s)
     mujoco.mj_resetData(sim.model, sim.data)  # nothing of the previous episode survives
     run = _Run()
