@@ -34,8 +34,8 @@ _FOLDER_ADVICE = "make it writable for this user, or set a different --root"
 _DISK_ADVICE = "the disk is full: free space or set a different --root"
 # errno -> what to do, for the OSErrors that the machine causes and the user can fix.
 OS_ADVICE = {
-    errno.EACCES: f"no permission: {_FOLDER_ADVICE}",
-    errno.EPERM: f"not permitted (an immutable or protected file or folder): {_FOLDER_ADVICE}",
+    errno.EACCES: f"this user may not write or read it: {_FOLDER_ADVICE}",
+    errno.EPERM: f"the file or folder is immutable or protected: {_FOLDER_ADVICE}",
     errno.EROFS: f"the output folder is read-only: {_FOLDER_ADVICE}",
     errno.ENOSPC: _DISK_ADVICE,
     errno.EDQUOT: "the disk quota is used up: free space or set a different --root",
@@ -46,14 +46,27 @@ OS_ADVICE = {
 }
 
 
-def os_error_line(error: OSError) -> str | None:
-    """``FILE: REASON (what to do)`` for an OSError that the machine causes; None for others."""
+def os_error_line(error: OSError, root: Path | None = None) -> str | None:
+    """``FILE: REASON (what to do)`` for an OSError that the machine causes; None for others.
+
+    An error without a file name (a write that ran out of space) names ``root``, the folder
+    the command writes below, instead.
+    """
     advice = OS_ADVICE.get(error.errno)
     if advice is None:
         return None
     where = error.filename if error.filename is not None else error.filename2
+    place = os.fsdecode(where) if where is not None else (f"{root} (writing below it)" if root is not None else None)
     reason = error.strerror or os.strerror(error.errno)
-    return (f"{os.fsdecode(where)}: " if where is not None else "") + f"{reason} ({advice})"
+    return (f"{place}: " if place is not None else "") + f"{reason} ({advice})"
+
+
+def _root_of(args: argparse.Namespace) -> Path | None:
+    """The project root a command works in, for messages; None when it cannot be told."""
+    try:
+        return (getattr(args, "root", None) or find_root()).resolve()
+    except OSError:
+        return None
 
 
 def _debugging(args: argparse.Namespace) -> bool:
@@ -208,7 +221,7 @@ def main(argv: list[str] | None = None) -> int:
         console.print(Text.assemble(("error: ", "bold red"), str(error)), soft_wrap=True)
         return EXIT_USER_ERROR
     except OSError as error:
-        line = os_error_line(error)
+        line = os_error_line(error, _root_of(args))
         if line is None or _debugging(args):
             raise
         console.print(Text.assemble(("error: ", "bold red"), line), soft_wrap=True)
