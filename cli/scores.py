@@ -16,7 +16,6 @@ from typing import Any
 
 from rich.markup import escape
 from rich.table import Table
-from rich.text import Text
 
 from pipeline.errors import InputError
 
@@ -56,7 +55,7 @@ def scores_table(models: list[tuple[str, dict[str, Any]]], title: str = "") -> T
     families: list[str] = []
     for _, metrics in models:
         families += [f for f in metrics.get("shifts", {}) if f not in families]
-    table = Table("test set", *(Text(f"{name}\n{m['model']}, {KEYS[m['kind']].replace('_accuracy', '')}") for name, m in models),
+    table = Table("test set", *(escape(f"{name}\n{m['model']}, {KEYS[m['kind']].replace('_accuracy', '')}") for name, m in models),
                   title=escape(title) or None, title_justify="left",
                   caption=escape("below the line: the robustness suite's families; score (lowest recall of any mode) "
                                  "[frames flagged, counted as misjudged]"),
