@@ -129,7 +129,7 @@ def _clutter_root(root: Path) -> Path:
 def _simulate(root: Path, *args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "cli.main", "run", "simulate", "--task", "clutter_placement",
                            "--root", str(root), *args], cwd=root, env=_env(), capture_output=True, text=True,
-                          timeout=300)
+                          timeout=300, check=False)
 
 
 def test_a_relative_assets_dir_is_found_by_a_worker_started_elsewhere(tmp_path):

@@ -37,7 +37,7 @@ SIMULATE = ("run", "simulate", "--task", TASK, "--workers", "0", "--set", f"task
 def outcome(*args, cwd: Path | None = None, **env: str) -> subprocess.CompletedProcess:
     """Run the ``outcome`` command; a wide terminal, so rich wraps no line of the checks."""
     return subprocess.run([sys.executable, "-m", "cli.main", *map(str, args)], capture_output=True, text=True,
-                          cwd=cwd, env={**os.environ, "COLUMNS": "200", **env}, timeout=120)
+                          cwd=cwd, env={**os.environ, "COLUMNS": "200", **env}, timeout=120, check=False)
 
 
 def assert_clear(result: subprocess.CompletedProcess, *words: str) -> str:
@@ -53,7 +53,7 @@ def assert_clear(result: subprocess.CompletedProcess, *words: str) -> str:
 def _machine(*command: str) -> str | None:
     """None when ``command`` works here, else why not."""
     try:
-        done = subprocess.run(command, capture_output=True, text=True, timeout=30)
+        done = subprocess.run(command, capture_output=True, text=True, timeout=30, check=False)
     except OSError as error:
         return f"{command[0]}: {error}"
     return None if done.returncode == 0 else f"{' '.join(command)}: {done.stderr.strip() or done.returncode}"
