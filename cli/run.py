@@ -12,6 +12,7 @@ from typing import Any
 
 from rich.console import Console
 from rich.table import Table
+from rich.text import Text
 
 from cli.code_deps import PROJECT_PACKAGES
 from pipeline.errors import FactoryError
@@ -89,8 +90,12 @@ def run_stage(args: argparse.Namespace, console: Console) -> None:
     if args.task:
         task_params(params, args.task)
     source = variant_source(spec, params, args.variant, args.task)
-    runner = RunnerOptions(workers=args.workers, scheduler=args.scheduler)
-    runner.resolved_workers()  # a bad --workers fails here, before any work
+    runner = RunnerOptions(workers=args.workers, scheduler=args.scheduler,
+                           no_workers_timeout_s=args.no_workers_timeout)
+    # A bad --workers, scheduler address or --no-workers-timeout fails here, before any work.
+    runner.resolved_workers()
+    runner.resolved_scheduler()
+    runner.resolved_no_workers_timeout()
     dvc = spec.dvc_stage_for(args.task, TASKS.get(args.task).kind if args.task else None, source)
     # The stage sees the params keys its dvc.yaml stage tracks, and no others (a stage that
     # DVC does not run sees them all).
@@ -104,9 +109,10 @@ def run_stage(args: argparse.Namespace, console: Console) -> None:
         summary = run(ctx)
     log_imports(spec.name, args.task, args.variant, set(sys.modules) - loaded)
     title = spec.name + (f" {args.task}" if args.task else "") + (f" (variant {args.variant})" if args.variant else "")
-    table = Table(title=title, show_header=False)
+    # Summary values come from the stage (paths, names from params): printed as they are, not as markup.
+    table = Table(title=Text(title), show_header=False)
     for key, value in summary.items():
-        table.add_row(str(key), str(value))
+        table.add_row(Text(str(key)), Text(str(value)))
     table.add_row("wall time", f"{time.perf_counter() - started:.1f} s")
     console.print(table)
 
