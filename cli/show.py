@@ -13,6 +13,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 from rich.console import Console
 from rich.table import Table
+from rich.text import Text
 
 from pipeline.artefacts import read_provenance
 from pipeline.errors import SchemaError
@@ -24,14 +25,14 @@ ARTEFACT_SUFFIXES = (".parquet", ".mcap")
 
 
 def _provenance_table(path: Path, provenance: Provenance) -> Table:
-    table = Table(title=str(path), show_header=False, title_justify="left")
-    table.add_row("schema", f"{provenance.schema}@{provenance.schema_version}")
-    table.add_row("stage", provenance.stage)
-    table.add_row("package", provenance.package_version)
-    table.add_row("git revision", provenance.git_revision)
-    table.add_row("params hash", provenance.params_hash)
+    table = Table(title=Text(str(path)), show_header=False, title_justify="left")
+    table.add_row("schema", Text(f"{provenance.schema}@{provenance.schema_version}"))
+    table.add_row("stage", Text(provenance.stage))
+    table.add_row("package", Text(provenance.package_version))
+    table.add_row("git revision", Text(provenance.git_revision))
+    table.add_row("params hash", Text(provenance.params_hash))
     for name, digest in sorted(provenance.inputs.items()):
-        table.add_row("input", f"{name}  sha256:{digest[:16]}")
+        table.add_row("input", Text(f"{name}  sha256:{digest[:16]}"))
     return table
 
 
@@ -43,7 +44,8 @@ def _show_parquet(path: Path, console: Console) -> None:
     columns = Table("column", "type", "unit", "meaning")
     for field in schema:
         info = field.metadata or {}
-        columns.add_row(field.name, str(field.type), info.get(b"unit", b"").decode(), info.get(b"doc", b"").decode())
+        columns.add_row(Text(field.name), Text(str(field.type)), Text(info.get(b"unit", b"").decode()),
+                        Text(info.get(b"doc", b"").decode()))
     console.print(columns)
 
 
@@ -51,10 +53,10 @@ def _show_mcap(path: Path, console: Console) -> None:
     console.print(_provenance_table(path, read_provenance(path)))
     summary = summarise_mcap(path)
     span = timedelta(microseconds=(summary.end_ns - summary.start_ns) / 1000)
-    console.print(f"profile: {summary.profile}   duration: {span}   metadata: {', '.join(summary.metadata_names)}")
+    console.print(Text(f"profile: {summary.profile}   duration: {span}   metadata: {', '.join(summary.metadata_names)}"))
     topics = Table("topic", "schema", "messages")
     for topic, count in sorted(summary.messages_per_topic.items()):
-        topics.add_row(topic, summary.schema_per_topic.get(topic, "?"), str(count))
+        topics.add_row(Text(topic), Text(summary.schema_per_topic.get(topic, "?")), str(count))
     console.print(topics)
 
 
@@ -73,7 +75,7 @@ def show(path: Path, console: Console) -> None:
         for file in [p for p in files if p.suffix != ".mcap"] + mcaps[:1]:
             show(file, console)
         if len(mcaps) > 1:
-            console.print(f"... and {len(mcaps) - 1} more MCAP shards like {mcaps[0].name}")
+            console.print(Text(f"... and {len(mcaps) - 1} more MCAP shards like {mcaps[0].name}"))
         return
     if path.suffix in ARTEFACT_SUFFIXES:
         check_listed_file(path, hashed=True)

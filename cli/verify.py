@@ -22,10 +22,12 @@ from rich.console import Console
 from rich.progress import BarColumn, DownloadColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.text import Text
 
+from cli.run import runs_on
 from pipeline.artefacts import read_provenance
 from pipeline.errors import FactoryError, SchemaError
 from pipeline.manifest import MANIFEST_NAME, find_manifest_folder, load_manifest
 from pipeline.provenance import file_digest
+from stages.catalogue import STAGES
 
 ARTEFACT_SUFFIXES = (".parquet", ".mcap", ".pt")
 TOP_FOLDERS = ("datasets", "models")  # what --all covers, under the project root
@@ -44,9 +46,6 @@ class Findings:
 def staged_folders(root: Path) -> set[Path]:
     """The folders under ``root`` that some stage writes whole (and so must hold a manifest):
     the folder outputs of every stage declaration, for every task they run on."""
-    from cli.run import runs_on
-    from stages.catalogue import STAGES
-
     folders = set()
     for spec in (STAGES.get(name) for name in STAGES):
         for dvc in spec.dvc:

@@ -61,7 +61,12 @@ def read_provenance(path: Path) -> Provenance:
     text = meta.get(METADATA_KEY.encode())
     if text is None:
         raise SchemaError(f"{path}: no outcome-factory provenance; not an artefact of this pipeline")
-    return Provenance.from_json(text.decode())
+    try:
+        return Provenance.from_json(text.decode())
+    except UnicodeDecodeError as error:
+        raise SchemaError(f"{path}: provenance is not UTF-8 text ({error})") from None
+    except SchemaError as error:
+        raise SchemaError(f"{path}: {error}") from None
 
 
 def check_schema(path: Path, found: Provenance, expected: TableSchema | McapProfile) -> None:

@@ -13,6 +13,7 @@ the old or the new folder in place, whole.
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import shutil
 import uuid
@@ -20,7 +21,7 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from pipeline.locks import output_lock, owner_of, owner_tag
-from pipeline.manifest import write_manifest
+from pipeline.manifest import MANIFEST_NAME, build_manifest
 
 _LEFTOVER_KINDS = ("partial", "tmp", "old")
 
@@ -43,6 +44,10 @@ def atomic_path(path: Path) -> Iterator[Path]:
     try:
         yield tmp
         os.replace(tmp, path)
+    except OSError as error:
+        if error.filename is None:  # a failed write (a full disk) names no file: name the one being written
+            raise OSError(error.errno, error.strerror, str(path)) from error
+        raise
     finally:
         if tmp.exists():
             tmp.unlink()
@@ -98,6 +103,20 @@ def _replace_dir(new: Path, final: Path) -> None:
         os.replace(aside, final)
         raise
     shutil.rmtree(aside, ignore_errors=True)  # what cannot be removed now, a later run removes
+
+
+def write_manifest(folder: Path, episodes: Sequence[int] | None = None) -> Path:
+    """Write ``folder/MANIFEST.json`` (:mod:`pipeline.manifest`) listing its files as they are now.
+
+    A manifest in a subfolder (a staged folder built inside this one) is removed first: the
+    new one covers the subfolder too, files added to it since included.
+    """
+    folder = Path(folder)
+    for nested in folder.rglob(MANIFEST_NAME):
+        if nested.parent != folder:
+            nested.unlink()
+    manifest = build_manifest(folder, episodes)
+    return write_bytes_atomic(folder / MANIFEST_NAME, (json.dumps(manifest, indent=1, sort_keys=True) + "\n").encode())
 
 
 def write_bytes_atomic(path: Path, data: bytes) -> Path:

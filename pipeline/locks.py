@@ -107,8 +107,12 @@ def _try_create(path: Path, holder: Holder) -> bool:
         fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
     except FileExistsError:
         return False
-    with os.fdopen(fd, "w") as handle:
-        json.dump(asdict(holder), handle)
+    try:
+        with os.fdopen(fd, "w") as handle:
+            json.dump(asdict(holder), handle)
+    except OSError as error:  # a full disk: no lock left behind, and the file named
+        path.unlink(missing_ok=True)
+        raise OSError(error.errno, error.strerror, str(path)) from error
     return True
 
 

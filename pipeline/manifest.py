@@ -25,7 +25,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import pyarrow.parquet as pq
+from mcap.reader import make_reader
+
 from pipeline.errors import SchemaError
+from pipeline.mcap_io import read_mcap_provenance
+from pipeline.provenance import METADATA_KEY, Provenance
 
 MANIFEST_NAME = "MANIFEST.json"
 MANIFEST_FORMAT = 1
@@ -44,22 +49,17 @@ def sha256_file(path: Path) -> str:
 def _artefact_facts(path: Path) -> dict[str, Any]:
     """Schema and row or message count of a Parquet or MCAP artefact (empty for other files)."""
     if path.suffix == ".parquet":
-        import pyarrow.parquet as pq
-
-        from pipeline.provenance import METADATA_KEY, Provenance
-
         meta = pq.read_metadata(path)
         stamp = (meta.metadata or {}).get(METADATA_KEY.encode())
         facts: dict[str, Any] = {"rows": meta.num_rows}
         if stamp is not None:
-            provenance = Provenance.from_json(stamp.decode())
+            try:
+                provenance = Provenance.from_json(stamp.decode())
+            except (SchemaError, UnicodeDecodeError) as error:
+                raise SchemaError(f"{path}: {error}") from None
             facts["schema"] = f"{provenance.schema}@{provenance.schema_version}"
         return facts
     if path.suffix == ".mcap":
-        from mcap.reader import make_reader
-
-        from pipeline.mcap_io import read_mcap_provenance
-
         with open(path, "rb") as handle:
             summary = make_reader(handle).get_summary()
         provenance = read_mcap_provenance(path)
@@ -93,21 +93,6 @@ def build_manifest(folder: Path, episodes: Sequence[int] | None = None) -> dict[
         manifest["episodes"] = {"count": len(ordered), "first": ordered[0] if ordered else None,
                                 "last": ordered[-1] if ordered else None}
     return manifest
-
-
-def write_manifest(folder: Path, episodes: Sequence[int] | None = None) -> Path:
-    """Write ``folder/MANIFEST.json`` (through a temporary name) listing its files as they are now.
-
-    A manifest in a subfolder (a staged folder built inside this one) is removed first: the
-    new one covers the subfolder too, files added to it since included.
-    """
-    from pipeline.atomic import write_bytes_atomic
-
-    for nested in Path(folder).rglob(MANIFEST_NAME):
-        if nested.parent != Path(folder):
-            nested.unlink()
-    manifest = build_manifest(folder, episodes)
-    return write_bytes_atomic(Path(folder) / MANIFEST_NAME, (json.dumps(manifest, indent=1, sort_keys=True) + "\n").encode())
 
 
 def _rerun_hint(folder: Path) -> str:

@@ -49,6 +49,8 @@ def read_mcap_provenance(path: Path) -> Provenance:
             for record in make_reader(handle).iter_metadata():
                 if record.name == METADATA_KEY:
                     return Provenance.from_json(record.metadata["provenance"])
+    except SchemaError as error:
+        raise SchemaError(f"{path}: {error}") from None
     except (McapError, OSError, KeyError, ValueError) as error:
         raise SchemaError(f"{path}: not a readable MCAP artefact ({error})") from None
     raise SchemaError(f"{path}: no outcome-factory provenance record; not an artefact of this pipeline")

@@ -96,15 +96,16 @@ def test_a_read_only_file_system_is_named(tmp_path):
                      "the output folder is read-only")
 
 
-def test_a_full_disk_names_the_root_and_what_to_do(tmp_path):
+def test_a_full_disk_names_the_file_and_what_to_do(tmp_path):
     with mounted_tmpfs(tmp_path / "root", "size=512k") as root:
         write_params(root)
         with pytest.raises(OSError), open(root / "filler", "wb") as filler:
             while True:
                 filler.write(bytes(1 << 16))
                 filler.flush()
-        assert_clear(outcome(*SIMULATE, "--root", root), str(root), "No space left on device",
-                     "the disk is full: free space or set a different --root")
+        message = assert_clear(outcome(*SIMULATE, "--root", root), str(root), "No space left on device",
+                               "the disk is full: free space or set a different --root")
+        assert f"{root}/datasets/" in message  # the file being written, not only the root
 
 
 def test_debug_shows_the_traceback(tmp_path):
@@ -168,7 +169,7 @@ def test_malformed_provenance_says_what_is_wrong(tmp_path, provenance, words):
     path = tmp_path / "episodes.parquet"
     table = pa.table({"episode": [0, 1]}).replace_schema_metadata({METADATA_KEY: provenance})
     pq.write_table(table, path)
-    assert_clear(outcome("show", path), *words)
+    assert_clear(outcome("show", path), f"{path}: ", *words)
 
 
 def _checkpoint(path: Path, **changes) -> Path:
