@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from pipeline.artefacts import read_parquet, write_parquet
+from pipeline.atomic import write_manifest
 from pipeline.errors import InputError, SchemaError
 from pipeline.provenance import Provenance
 from schemas.depth import CLASSES_V1, PREPROCESSED_V1
@@ -92,6 +93,7 @@ def synthetic_preprocessed(folder: Path, n: int, size: int = 32, seed: int = 0,
     classes = pa.table({"class_index": [0, 1, 2, 3, 4], "name": ["background", "container", *MODES],
                         "kind": ["background", "container", "mode", "mode", "mode"], "placements": [0, 0, n // 3, n // 3, n // 3]})
     write_parquet(folder / "classes.parquet", classes, CLASSES_V1, provenance)
+    write_manifest(folder)  # as the preprocess stage leaves it
 
 
 @pytest.fixture
@@ -198,6 +200,7 @@ def test_a_kept_subset_of_episodes_reads_the_same_images_as_the_whole_folder(tmp
         row["image_class"] = None if row["episode"] % 2 else row["image_class"]
     write_parquet(folder / "shard-00001.parquet", pa.Table.from_pylist(second, schema=PREPROCESSED_V1.arrow()),
                   PREPROCESSED_V1, Provenance("", 0, "preprocess", "test"))
+    write_manifest(folder)
     for target in ("image", "pixels"):
         every = PreprocessedDataset(folder, target=target, channels=("magnitude", "gx"))
         kept = PreprocessedDataset(folder, target=target, channels=("magnitude", "gx"), keep_episodes=lambda e: e % 3 == 0)
@@ -215,6 +218,7 @@ def test_an_input_of_the_wrong_size_is_named(tmp_path):
     rows[2]["input"] = rows[2]["input"][:-4]
     write_parquet(folder / "shard-00000.parquet", pa.Table.from_pylist(rows, schema=PREPROCESSED_V1.arrow()),
                   PREPROCESSED_V1, Provenance("", 0, "preprocess", "test"))
+    write_manifest(folder)
     with pytest.raises(SchemaError, match=r"values of 12288 bytes expected \(<f4 \[3, 32, 32\]\), found \[12284, 12288\]"):
         PreprocessedDataset(folder, target="image")
 
