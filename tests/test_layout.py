@@ -18,6 +18,7 @@ from stages import catalogue as stage_catalogue
 from tests.conftest import REPO
 
 LIBRARIES = ("stages.depth", "stages.stiction", "stages.models")
+ACTIONS = "stages.actions"  # the corrective-action primitives: above the tasks (they act on tasks' scenes), below the families
 FAMILIES = tuple(f.__name__ for f in stage_catalogue.FAMILIES)
 # What each layer may import besides itself, bottom to top.
 BELOW = {
@@ -25,8 +26,9 @@ BELOW = {
     "pipeline": ("schemas",),
     "library": ("pipeline", "schemas"),
     "stages.tasks": (*LIBRARIES, "pipeline", "schemas"),
-    "family": ("stages.tasks", *LIBRARIES, "pipeline", "schemas"),
-    "stages": (*FAMILIES, "stages.tasks", *LIBRARIES, "pipeline", "schemas"),
+    ACTIONS: ("stages.tasks", *LIBRARIES, "pipeline", "schemas"),
+    "family": (ACTIONS, "stages.tasks", *LIBRARIES, "pipeline", "schemas"),
+    "stages": (*FAMILIES, ACTIONS, "stages.tasks", *LIBRARIES, "pipeline", "schemas"),
     "cli": ("cli", "stages", "pipeline", "schemas"),
 }
 
@@ -46,9 +48,9 @@ MODULES = _modules()
 
 def _unit(module: str) -> tuple[str, str]:
     """(layer, the package a module may import freely within) of a project module."""
-    for prefix in (*LIBRARIES, *FAMILIES, "stages.tasks"):
+    for prefix in (*LIBRARIES, *FAMILIES, ACTIONS, "stages.tasks"):
         if module == prefix or module.startswith(prefix + "."):
-            layer = "library" if prefix in LIBRARIES else "family" if prefix in FAMILIES else "stages.tasks"
+            layer = "library" if prefix in LIBRARIES else "family" if prefix in FAMILIES else prefix
             return layer, prefix
     top = module.split(".")[0]
     return ("stages" if top == "stages" else top), top
@@ -138,10 +140,11 @@ def test_running_a_stage_loads_no_heavy_library_before_the_stage_needs_it():
 
 
 def test_every_registry_rejects_a_duplicate_name():
+    from stages.actions import PRIMITIVES
     from stages.models.zoo import MODELS
     from stages.tasks import TASKS
 
-    for registry in (TASKS, MODELS, stage_catalogue.STAGES):
+    for registry in (TASKS, MODELS, PRIMITIVES, stage_catalogue.STAGES):
         name = registry.names()[0]
         with pytest.raises(ValueError, match="already registered"):
             registry.add(name, registry.get(name))

@@ -1,12 +1,15 @@
-"""Parameters of the mode stages: the ``modes`` and ``labels`` sections of ``params.yaml``."""
+"""Parameters of the mode stages: the ``modes``, ``labels`` and ``actions`` sections of ``params.yaml``."""
 
 from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import Field
+from pydantic import Field, create_model
 
 from pipeline.params import Section
+from pipeline.registry import did_you_mean
+from stages.actions import PRIMITIVES
+from stages.tasks import TASKS
 
 
 class ModesParams(Section):
@@ -33,3 +36,51 @@ class LabelsParams(Section):
     """``labels``: what to do with a label whose mode no longer exists."""
 
     orphans: Literal["fail", "warn"] = Field("fail", description="fail the pipeline or warn on orphaned labels")
+
+
+def _primitives_model() -> type[Section]:
+    """``actions.primitives``: one block per registered primitive, its own parameter model."""
+    return create_model("PrimitivesParams", __base__=Section, **{
+        name: (PRIMITIVES.get(name).params_model, Field(default_factory=PRIMITIVES.get(name).params_model))
+        for name in PRIMITIVES})
+
+
+PrimitivesParams = _primitives_model()
+ALL_PRIMITIVES = ("no_action", "push_towards_centre", "regrasp_and_place")
+DEFAULT_CANDIDATES = {"cuboid_placement": ALL_PRIMITIVES, "cuboid_placement_single": ALL_PRIMITIVES,
+                      "clutter_placement": (), "stacking": ()}
+
+
+class ActionsParams(Section):
+    """``actions``: which primitives each task tries on its failure modes, how often, and their params.
+
+    Trial randomness comes from ``simulate.seed`` through a stream of its own
+    (:mod:`stages.modes.actions`).
+    """
+
+    episodes_per_mode: int = Field(200, ge=1, le=1_000_000, description="failed placements drawn per mode")
+    trials: int = Field(5, ge=1, le=1000, description="trials of each candidate on each drawn placement")
+    candidates: dict[str, tuple[str, ...]] = Field(default_factory=lambda: dict(DEFAULT_CANDIDATES),
+                                                   description="task -> the primitives it tries")
+    recommend_tolerance: float = Field(0.05, ge=0.0, le=1.0,
+                                       description="recommend the cheapest whose lower bound is within this of the best's")
+    shard_trials: int = Field(100, ge=1, le=1_000_000, description="trials per dask task")
+    primitives: PrimitivesParams = Field(default_factory=PrimitivesParams)
+
+    def model_post_init(self, _context: Any) -> None:
+        for task, names in self.candidates.items():
+            if task not in TASKS:
+                raise ValueError(f"actions.candidates.{task}: unknown task.{did_you_mean(task, TASKS.names())} "
+                                 f"Known tasks: {', '.join(TASKS.names())}")
+            fields = TASKS.get(task).params_model.model_fields
+            for name in names:
+                if name not in PRIMITIVES:
+                    raise ValueError(f"actions.candidates.{task}: unknown primitive {name!r}."
+                                     f"{did_you_mean(name, PRIMITIVES.names())} Known primitives: "
+                                     f"{', '.join(PRIMITIVES.names())}")
+                missing = [key for key in PRIMITIVES.get(name).needs if key not in fields]
+                if missing:
+                    raise ValueError(f"actions.candidates.{task}: {name} needs tasks.{task}.{missing[0]}, "
+                                     "which the task does not have")
+            if len(set(names)) != len(names):
+                raise ValueError(f"actions.candidates.{task} = {list(names)}: a primitive is listed twice")

@@ -1,0 +1,16 @@
+"""Corrective-action primitives (issue 27): what a robot could do after a failed placement.
+
+One module per primitive, each registering itself with :data:`PRIMITIVES` when this
+package imports it: :mod:`~stages.actions.no_action`,
+:mod:`~stages.actions.push_towards_centre`, :mod:`~stages.actions.regrasp_and_place`.
+The interface is :mod:`stages.actions.base`; a trial (act, settle, judge by the task's
+own rule) is :mod:`stages.actions.trial`. The stage that measures them per mode is
+``actions`` (:mod:`stages.modes.actions`).
+"""
+
+from stages.actions import no_action, push_towards_centre, regrasp_and_place
+from stages.actions.base import PRIMITIVES, ActionOutcome, ActionParams, ActionScene, Primitive
+
+MODULES = (no_action, push_towards_centre, regrasp_and_place)
+
+__all__ = ["MODULES", "PRIMITIVES", "ActionOutcome", "ActionParams", "ActionScene", "Primitive"]

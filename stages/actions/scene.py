@@ -1,0 +1,124 @@
+"""An episode's final scene for a primitive, with the kinematic pusher when it needs one,
+and the object rows of the state a primitive leaves.
+
+The pusher is a mocap box added to the task's own ``final_scene`` model: the model's
+MJCF is written back by MuJoCo (``mj_saveLastXML``, right after ``final_scene`` compiled
+it), the box is added with :class:`mujoco.MjSpec`, and the result is checked to be the
+same scene plus one body. Its collision bits make it touch the objects only (it passes
+through the container and the ground, as an arm reaching over a wall would not collide
+with it in this simplified model).
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from stages.actions.base import ActionScene
+from stages.tasks.base import Task
+from stages.tasks.physics import FINAL_POSE_COLUMNS, PhysicsParams, body_contacts, free_joint_addresses
+
+PUSHER_HALF_SIZE_M = (0.01, 0.04, 0.02)  # the pad: thickness along the push, width, height (half sizes)
+PUSHER_HIDDEN_M = (0.0, 0.0, -10.0)  # where the pusher waits: under the ground, touching nothing
+_PUSHER_CONTYPE = 2  # only the objects' geoms get this bit in their conaffinity
+_BODY_FIELDS = ("body_pos", "body_quat", "body_ipos", "body_iquat", "body_mass", "body_inertia")
+_GEOM_FIELDS = ("geom_size", "geom_pos", "geom_quat", "geom_rbound", "geom_aabb", "geom_friction", "geom_solref",
+                "geom_solimp", "geom_margin", "geom_gap")
+
+
+def _with_pusher(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """``model`` (just compiled from XML) plus the mocap pusher, posed as ``data``."""
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "scene.xml"
+        mujoco.mj_saveLastXML(str(path), model)
+        spec = mujoco.MjSpec.from_string(path.read_text())
+    for geom in spec.geoms:
+        if geom.name.startswith("o"):
+            geom.conaffinity |= _PUSHER_CONTYPE
+    body = spec.worldbody.add_body(name="pusher", mocap=True, pos=list(PUSHER_HIDDEN_M))
+    body.add_geom(name="pusher/pad", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(PUSHER_HALF_SIZE_M),
+                  contype=_PUSHER_CONTYPE, conaffinity=0, rgba=[0.9, 0.5, 0.1, 1.0])
+    pushed = spec.compile()
+    if not (pushed.nbody == model.nbody + 1 and pushed.nq == model.nq and pushed.ngeom == model.ngeom + 1
+            and pushed.opt.timestep == model.opt.timestep and pushed.opt.integrator == model.opt.integrator):
+        raise RuntimeError("the scene rebuilt with a pusher differs from the task's final scene")
+    # The MJCF round trip rounds numbers to a few digits; the task's own values are put back.
+    for name in _BODY_FIELDS:
+        getattr(pushed, name)[: model.nbody] = getattr(model, name)
+    for name in _GEOM_FIELDS:
+        getattr(pushed, name)[: model.ngeom] = getattr(model, name)
+    new = mujoco.MjData(pushed)
+    mujoco.mj_setConst(pushed, new)  # what depends on the restored masses and inertias
+    new.qpos[:] = data.qpos
+    mujoco.mj_forward(pushed, new)
+    return pushed, new
+
+
+def action_scene(task: Task, task_params: Any, physics: PhysicsParams, episode: dict, objects: list[dict],
+                 judged: int, pusher: bool = False) -> ActionScene:
+    """The scene of ``episode`` at rest (the task's ``final_scene``), for acting on object ``judged``."""
+    model, data = task.final_scene(episode, objects, physics)
+    pusher_id = None
+    if pusher:
+        model, data = _with_pusher(model, data)
+        pusher_id = int(model.body_mocapid[model.body("pusher").id])
+    body_ids = [model.body(f"o{i}").id for i in range(len(objects))]
+    return ActionScene(task, task_params, physics, model, data, episode, objects, judged, body_ids, pusher_id)
+
+
+def body_corners(model: mujoco.MjModel, data: mujoco.MjData, body: int) -> np.ndarray:
+    """World corners (8 k, 3) of the bounding boxes of a body's geoms (each in its geom frame)."""
+    corners = []
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
+    for g in range(model.body_geomadr[body], model.body_geomadr[body] + model.body_geomnum[body]):
+        centre, half = model.geom_aabb[g, :3], model.geom_aabb[g, 3:]
+        local = centre + signs * half
+        corners.append(data.geom_xpos[g] + local @ data.geom_xmat[g].reshape(3, 3).T)
+    return np.concatenate(corners)
+
+
+def state_rows(scene: ActionScene) -> list[dict]:
+    """The object rows as the scene now is: ``final_*`` poses, speeds and contacts at rest.
+
+    Contacts follow the task contract's geom names (``o<i>/...``, ``container/<part>``,
+    ``ground``): ``container_contacts`` counts the container parts touched,
+    ``object_contacts`` the other objects touched, ``ground_contact`` whether the ground is.
+    """
+    model, data = scene.model, scene.data
+    owner: dict[int, tuple[str, Any]] = {}
+    for g in range(model.ngeom):
+        name = model.geom(g).name
+        if name.startswith("container/"):
+            owner[g] = ("container", name)
+        elif name == "ground":
+            owner[g] = ("ground", None)
+        elif name.startswith("o") and "/" in name and name[1 : name.index("/")].isdigit():
+            owner[g] = ("object", int(name[1 : name.index("/")]))
+    touches = [{"container": set(), "objects": set(), "ground": False} for _ in scene.objects]
+    for g1, g2 in body_contacts(model, data):
+        for a, b in ((g1, g2), (g2, g1)):
+            kind, who = owner.get(a, (None, None))
+            if kind != "object":
+                continue
+            other, what = owner.get(b, (None, None))
+            if other == "object" and what != who:
+                touches[who]["objects"].add(what)
+            elif other == "container":
+                touches[who]["container"].add(what)
+            elif other == "ground":
+                touches[who]["ground"] = True
+    qpos_adr, qvel_adr = free_joint_addresses(model, scene.body_ids)
+    rows = []
+    for i, row in enumerate(scene.objects):
+        q, v = data.qpos[qpos_adr[i] : qpos_adr[i] + 7], data.qvel[qvel_adr[i] : qvel_adr[i] + 6]
+        rows.append({
+            **row, **dict(zip(FINAL_POSE_COLUMNS, map(float, q))),
+            "final_speed_m_s": float(np.linalg.norm(v[:3])), "final_angular_speed_rad_s": float(np.linalg.norm(v[3:])),
+            "container_contacts": len(touches[i]["container"]), "object_contacts": len(touches[i]["objects"]),
+            "ground_contact": touches[i]["ground"],
+        })
+    return rows

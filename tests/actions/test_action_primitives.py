@@ -1,0 +1,145 @@
+"""The corrective-action primitives in real MuJoCo: every registered primitive keeps the
+primitive contract on every task that lists it, and the three cuboid primitives do what
+they claim on hand-built scenes (a resting success, a cuboid propped on a wall)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pipeline.provenance import Provenance
+from pipeline.runner import Shard
+from stages.actions import PRIMITIVES
+from stages.actions.scene import action_scene
+from stages.actions.trial import judge, run_trial
+from stages.modes.params import ActionsParams
+from stages.placement.params import SimulateParams
+from stages.placement.simulate import simulate_shard
+from stages.tasks import TASKS
+from stages.tasks.container import Container
+from stages.tasks.cuboid.task import CuboidScene, simulate_scene
+
+PHYSICS = SimulateParams().physics
+TOLERANCE_M = 0.002
+CUBOID = TASKS.get("cuboid_placement")
+STATUSES = {"ok", "timeout", "diverged", "left_world"}
+LISTED = [(task, name) for task, names in ActionsParams().candidates.items() for name in names]
+
+
+def _rng(seed: int) -> np.random.Generator:
+    return np.random.Generator(np.random.PCG64(seed))
+
+
+def _trial(task, episode, objects, name, seed, judged=0, **params):
+    primitive = PRIMITIVES.get(name)
+    return run_trial(task, task.default_params(), PHYSICS, episode, objects, judged, primitive,
+                     primitive.params_model(**params), _rng(seed), TOLERANCE_M)
+
+
+def _scene(size, offset, euler) -> tuple[dict, list[dict]]:
+    """One cuboid dropped into a nominal container at the origin (task rows, as simulate writes them)."""
+    container = Container(0.0, 0.0, 0.0, 0.5, 0.5, 0.25, 0.02)
+    result = simulate_scene(CuboidScene(container, np.ones(3), np.array([size]), np.array([offset]),
+                                        np.array([euler]), 0.05), PHYSICS)
+    result.episode.update(seed=0, episode_seed=0)
+    return result.episode, result.objects
+
+
+@pytest.mark.sim
+@pytest.mark.parametrize(("task_name", "name"), LISTED)
+def test_every_listed_primitive_keeps_the_primitive_contract(task_name, name):
+    """On a task's own simulated episodes: a known status, finite draws, the same trial from
+    the same seed, the task's own features judging the result, the other rows intact."""
+    task = TASKS.get(task_name)
+    primitive = PRIMITIVES.get(name)
+    assert primitive.params_model().cost_s >= 0.0
+    assert all(key in type(task.default_params()).model_fields for key in primitive.needs)
+    params = task.default_params().model_copy(update={"episodes": 2})
+    episodes, objects, _ = simulate_shard(Shard(0, 0, 2), task_name, params, SimulateParams(), Provenance("", 0, "simulate", "t"))
+    episode = next(row for row in episodes.to_pylist() if row["status"] == "ok")
+    rows = sorted((o for o in objects.to_pylist() if o["episode"] == episode["episode"]), key=lambda o: o["object"])
+    first, again = _trial(task, episode, rows, name, 7), _trial(task, episode, rows, name, 7)
+    assert first.status in STATUSES
+    assert all(math.isfinite(v) for v in first.sampled.values())
+    assert (first.status, first.success, first.sampled, first.objects) == (again.status, again.success, again.sampled, again.objects)
+    if first.status == "ok":
+        assert first.features == judge(task, episode, first.objects, 0, TOLERANCE_M)
+        assert [o["object"] for o in first.objects] == [o["object"] for o in rows]
+        assert all(o["size_x_m"] == r["size_x_m"] for o, r in zip(first.objects, rows))
+
+
+@pytest.mark.sim
+def test_no_action_leaves_a_resting_success_a_success():
+    episode, objects = _scene([0.15, 0.12, 0.1], [0.0, 0.0], [0.0, 0.0, 0.3])
+    assert judge(CUBOID, episode, objects, 0, TOLERANCE_M)["success"]
+    trial = _trial(CUBOID, episode, objects, "no_action", 0)
+    assert trial.status == "ok" and trial.success and trial.sampled == {}
+    moved = np.hypot(trial.objects[0]["final_x_m"] - objects[0]["final_x_m"], trial.objects[0]["final_y_m"] - objects[0]["final_y_m"])
+    assert moved < 1e-3
+
+
+# A 0.35 m cuboid dropped pitched near a wall comes to rest on the floor leaning on the
+# wall, its top above the rim: the thesis's "object on edge".
+PROPPED = ([0.1, 0.1, 0.35], [0.15, 0.0], [0.0, 0.7, 0.0])
+
+
+@pytest.mark.sim
+def test_push_towards_centre_pushes_a_cuboid_propped_on_a_wall_in():
+    episode, objects = _scene(*PROPPED)
+    before = judge(CUBOID, episode, objects, 0, TOLERANCE_M)
+    assert not before["success"] and before["vertices_inside_xy"] == 1.0 and before["max_vertex_z_above_rim_m"] > 0.02
+    assert before["container_contacts"] >= 2 and before["tilt_deg"] > 20  # floor and a wall
+    assert not _trial(CUBOID, episode, objects, "no_action", 0).success
+    push = _trial(CUBOID, episode, objects, "push_towards_centre", 0)
+    assert push.status == "ok" and push.success
+    assert push.features["max_vertex_z_above_rim_m"] < 0.0
+    assert abs(push.features["rel_x"]) < abs(before["rel_x"])  # towards the centre
+
+
+@pytest.mark.sim
+def test_a_push_of_zero_distance_is_no_action():
+    episode, objects = _scene(*PROPPED)
+    zero = _trial(CUBOID, episode, objects, "push_towards_centre", 3, distance_fraction=0.0, distance_noise_m=0.0)
+    still = _trial(CUBOID, episode, objects, "no_action", 3)
+    assert zero.sampled["distance_m"] == 0.0 and zero.success == still.success is False
+    # The pad's approach lets simulated time pass, over which the soft contacts creep a little.
+    for key, tolerance in (("rel_x", 1e-3), ("rel_y", 1e-3), ("rel_z", 1e-3), ("tilt_deg", 0.1),
+                           ("container_contacts", 0), ("ground_contact", 0)):
+        assert zero.features[key] == pytest.approx(still.features[key], abs=tolerance), key
+
+
+@pytest.mark.sim
+def test_regrasp_and_place_releases_the_object_above_the_container_and_leaves_the_others():
+    container = Container(0.0, 0.0, 0.0, 0.5, 0.5, 0.25, 0.02)
+    result = simulate_scene(CuboidScene(container, np.ones(3), np.array([[0.12, 0.1, 0.1], [0.1, 0.1, 0.1]]),
+                                        np.array([[0.6, 0.0], [-0.1, 0.1]]), np.zeros((2, 3)), 0.05), PHYSICS)
+    result.episode.update(seed=0, episode_seed=0)
+    episode, objects = result.episode, result.objects
+    assert judge(CUBOID, episode, objects, 0, TOLERANCE_M)["ground_contact"] == 1  # fell outside
+    trial = _trial(CUBOID, episode, objects, "regrasp_and_place", 1, aim_noise_m=0.0)
+    assert trial.status == "ok" and trial.success
+    assert trial.sampled["aim_x_m"] == 0.0 and trial.sampled["release_z_m"] > episode["container_floor_z_m"] + 0.25
+    other = trial.objects[1]
+    assert np.hypot(other["final_x_m"] - objects[1]["final_x_m"], other["final_y_m"] - objects[1]["final_y_m"]) < 0.05
+
+
+@pytest.mark.sim
+def test_the_pusher_scene_is_the_tasks_scene_plus_one_body():
+    episode, objects = _scene(*PROPPED)
+    plain = action_scene(CUBOID, CUBOID.default_params(), PHYSICS, episode, objects, 0)
+    pushed = action_scene(CUBOID, CUBOID.default_params(), PHYSICS, episode, objects, 0, pusher=True)
+    assert pushed.model.nbody == plain.model.nbody + 1 and pushed.pusher == 0 and plain.pusher is None
+    assert np.array_equal(pushed.model.geom_size[: plain.model.ngeom], plain.model.geom_size)
+    assert np.array_equal(pushed.data.qpos, plain.data.qpos)
+    assert np.allclose(pushed.data.xpos[: plain.model.nbody], plain.data.xpos, atol=1e-12)
+
+
+def test_candidates_name_registered_primitives_and_tasks():
+    with pytest.raises(ValueError, match=r"actions.candidates.cuboid_placement: unknown primitive 'push'.*no_action"):
+        ActionsParams(candidates={"cuboid_placement": ["push"]})
+    with pytest.raises(ValueError, match="actions.candidates.cuboid_placment: unknown task"):
+        ActionsParams(candidates={"cuboid_placment": ["no_action"]})
+    with pytest.raises(ValueError, match="listed twice"):
+        ActionsParams(candidates={"cuboid_placement": ["no_action", "no_action"]})
