@@ -73,6 +73,12 @@ stages:
         - pipeline
         - schemas
         - stages/__init__.py
+        - stages/actions/__init__.py
+        - stages/actions/base.py
+        - stages/actions/no_action.py
+        - stages/actions/push_towards_centre.py
+        - stages/actions/regrasp_and_place.py
+        - stages/actions/scene.py
         - stages/depth
         - stages/modes/__init__.py
         - stages/modes/catalogue.py
@@ -109,14 +115,51 @@ stages:
         - pipeline
         - schemas
         - stages/__init__.py
+        - stages/actions/__init__.py
+        - stages/actions/base.py
+        - stages/actions/no_action.py
+        - stages/actions/push_towards_centre.py
+        - stages/actions/regrasp_and_place.py
+        - stages/actions/scene.py
+        - stages/depth
         - stages/modes/__init__.py
         - stages/modes/catalogue.py
         - stages/modes/labels.py
         - stages/modes/params.py
+        - stages/stiction
+        - stages/tasks
       params:
         - labels
       outs:
         - datasets/${item}/modes/actions.json
+  actions:
+    foreach: ${placement_tasks}
+    do:
+      cmd: outcome run actions --task ${item}
+      deps:
+        - datasets/${item}/episodes
+        - datasets/${item}/modes/modes.parquet
+        - datasets/${item}/modes/modes.json
+        - pipeline
+        - schemas
+        - stages/__init__.py
+        - stages/actions
+        - stages/depth
+        - stages/modes/__init__.py
+        - stages/modes/action_summary.py
+        - stages/modes/actions.py
+        - stages/modes/catalogue.py
+        - stages/modes/params.py
+        - stages/stiction
+        - stages/tasks
+      params:
+        - actions
+        - simulate.seed
+        - simulate.physics
+        - features.bounds_tolerance_m
+        - tasks.${item}
+      outs:
+        - datasets/${item}/actions
   render:
     foreach: ${placement_tasks}
     do:

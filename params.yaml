@@ -37,6 +37,33 @@ modes:                       # DBSCAN over the standardised features of the fail
 labels:
   orphans: fail              # a label whose mode no longer exists: fail | warn
 
+actions:                     # corrective-action primitives tried on each mode's failures (issue 27, stages/actions)
+  episodes_per_mode: 200     # failed placements drawn per mode (seeded from simulate.seed, stable as the data grows)
+  trials: 5                  # trials of each candidate on each drawn placement, independent perturbations
+  recommend_tolerance: 0.05  # recommend the cheapest whose Wilson lower bound is within this of the best's
+  shard_trials: 100          # trials per dask task
+  candidates:                # task -> the primitives it tries
+    cuboid_placement: [no_action, push_towards_centre, regrasp_and_place]
+    cuboid_placement_single: [no_action, push_towards_centre, regrasp_and_place]
+    clutter_placement: []
+    stacking: []
+  primitives:                # cost_s: a nominal effort figure (planning and motion time, s), not a measurement
+    no_action:
+      cost_s: 0.0
+    push_towards_centre:     # a mocap pad pushes the object towards the container's centre (m, s, rad)
+      cost_s: 6.0
+      speed_m_s: 0.2
+      distance_fraction: 1.0 # push distance as a share of the object's distance to the centre
+      approach_gap_m: 0.02
+      contact_below_top_m: 0.05
+      direction_noise_rad: 0.1
+      distance_noise_m: 0.03
+      lateral_noise_m: 0.02
+      height_noise_m: 0.02
+    regrasp_and_place:       # released again above the container with the task's release perturbation
+      cost_s: 12.0
+      aim_noise_m: 0.05      # sd of the release point about the centre, per axis
+
 tasks:
   cuboid_placement:          # SPEC A1 / thesis sec. 4.2
     episodes: 10000

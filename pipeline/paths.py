@@ -54,6 +54,11 @@ class TaskPaths:
         return self.dataset / "modes"
 
     @property
+    def actions_dir(self) -> Path:
+        """Corrective actions tried per mode: ``trials.parquet`` and ``summary.json``."""
+        return self.dataset / "actions"
+
+    @property
     def depth_dir(self) -> Path:
         """Depth frames: ``frames-NNNNN.parquet`` and ``.mcap`` per shard."""
         return self.dataset / "depth"

@@ -38,6 +38,7 @@ def write_params(root: Path, **task_overrides) -> Path:
     for variant in params["train"]["variants"].values():
         variant.pop("epochs", None)
     params["evaluate"]["timing_runs"] = 5
+    params["actions"].update({"episodes_per_mode": 4, "trials": 1})  # its own tests try more
     if "piles" in params["tasks"]:
         params["tasks"]["piles"]["episodes"] = 2
     params["bandit"]["runs"] = 20  # the bandit stage has its own tests; keep pipeline runs quick

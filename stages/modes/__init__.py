@@ -5,16 +5,19 @@
   rebuilds (:mod:`stages.modes.keys`), the catalogue ``modes.json``
   (:mod:`stages.modes.catalogue`);
 - ``labels`` (:mod:`stages.modes.labels`): the labellers' ``labels/<task>.yaml`` checked
-  against the modes, into ``modes/actions.json``.
+  against the modes, into ``modes/actions.json``;
+- ``actions`` (:mod:`stages.modes.actions`): the corrective-action primitives
+  (:mod:`stages.actions`) tried on each mode's failures in MuJoCo, into ``actions/``.
 """
 
 from __future__ import annotations
 
 from pipeline.paths import TEMPLATE
 from pipeline.stage import DvcStage, Output, StageSpec
-from stages.modes.params import LabelsParams, ModesParams
+from stages.modes.params import ActionsParams, LabelsParams, ModesParams
 
 MODES = str(TEMPLATE.modes_dir)
+ACTIONS = str(TEMPLATE.actions_dir)
 
 STAGES = (
     StageSpec(
@@ -34,5 +37,12 @@ STAGES = (
         section=("labels", LabelsParams),
         dvc=(DvcStage(over="placement", params=("labels",), deps=(f"{MODES}/modes.json", str(TEMPLATE.labels)),
                       outs=(Output(f"{MODES}/actions.json"),)),),
+    ),    StageSpec(
+        "actions", "try the corrective-action primitives on each mode's failures in MuJoCo", "stages.modes.actions:run",
+        section=("actions", ActionsParams),
+        dvc=(DvcStage(over="placement",
+                      params=("actions", "simulate.seed", "simulate.physics", "features.bounds_tolerance_m", "tasks.{task}"),
+                      deps=(str(TEMPLATE.episodes_dir), f"{MODES}/modes.parquet", f"{MODES}/modes.json"),
+                      outs=(Output(ACTIONS),)),),
     ),
 )

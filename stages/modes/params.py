@@ -67,6 +67,10 @@ class ActionsParams(Section):
     shard_trials: int = Field(100, ge=1, le=1_000_000, description="trials per dask task")
     primitives: PrimitivesParams = Field(default_factory=PrimitivesParams)
 
+    def content_fields(self) -> dict[str, Any]:
+        """What shapes the trials: everything but the shard size, which changes no byte of them."""
+        return self.model_dump(mode="json", exclude={"shard_trials"})
+
     def model_post_init(self, _context: Any) -> None:
         for task, names in self.candidates.items():
             if task not in TASKS:
