@@ -8,6 +8,7 @@ from rich.console import Console
 from rich.table import Table
 
 from pipeline.paths import TaskPaths
+from stages.modes.action_summary import read_summary
 from stages.modes.catalogue import mode_keys, read_catalogue
 from stages.modes.labels import UNLABELLED, check_labels, read_labels, set_label
 from stages.tasks import TASKS
@@ -17,24 +18,53 @@ def _words(apart: list[dict]) -> str:
     return ", ".join(f"{a['feature']} {'+' if a['difference_sd'] > 0 else ''}{a['difference_sd']:.1f} sd" for a in apart)
 
 
+def measured(summary: dict | None) -> dict[str, str]:
+    """Mode key -> "best: P [low, high] of n; recommended: name" from an actions summary (none: {})."""
+    if summary is None:
+        return {}
+    cells = {}
+    for mode in summary["modes"]:
+        figures = {f["primitive"]: f for f in mode["primitives"]}
+        best = figures.get(mode["best"])
+        if best is None:
+            cells[mode["key"]] = "[dim]nothing judged[/]"
+            continue
+        low, high = best["ci95"]
+        cell = f"{best['primitive']} {best['p_success']:.0%} [{low:.0%}, {high:.0%}] of {best['judged']}"
+        if mode["recommended"] != mode["best"]:
+            chosen = figures[mode["recommended"]]
+            cell += f"; cheapest near it: {chosen['primitive']} {chosen['p_success']:.0%}"
+        cells[mode["key"]] = cell
+    return cells
+
+
 def modes_command(root: Path, task: str, console: Console) -> None:
-    """Print the table of modes: key, size, share, what sets it apart, corrective action."""
+    """Print the table of modes: key, size, share, what sets it apart, corrective action, and,
+    when stage ``actions`` has run (``actions/summary.json``), the measured best primitive with its
+    success rate and 95 % interval (and the cheapest primitive the stage recommends, when another)."""
     TASKS.get(task)
     paths = TaskPaths(root, task)
     catalogue = read_catalogue(paths.modes_dir / "modes.json")
     labels = read_labels(paths.labels)
+    summary_path = paths.actions_dir / "summary.json"
+    cells = measured(read_summary(summary_path) if summary_path.exists() else None)
     counts = catalogue["counts"]
-    table = Table("key", "size", "share", "sets it apart (vs other failures)", "corrective action",
-                  title=f"{task}: {counts['placements']} placements, {counts['failures']} failures")
+    columns = ["key", "size", "share", "sets it apart (vs other failures)", "corrective action"]
+    if cells:
+        columns.append("measured best (P(success) [95 %])")
+    table = Table(*columns, title=f"{task}: {counts['placements']} placements, {counts['failures']} failures")
     total = max(counts["placements"], 1)
 
-    def action(key: str) -> str:
-        return labels.get(key) or f"[bold red]{UNLABELLED}[/]"
+    def action(key: str) -> list[str]:
+        label = labels.get(key) or f"[bold red]{UNLABELLED}[/]"
+        return [label, cells.get(key, "[dim]not tried[/]")] if cells else [label]
 
-    table.add_row("success", str(counts["success"]), f"{counts['success'] / total:.1%}", "the instructor's rule", action("success"))
+    table.add_row("success", str(counts["success"]), f"{counts['success'] / total:.1%}", "the instructor's rule",
+                  *action("success")[:1], *(["[dim]-[/]"] if cells else []))
     for mode in catalogue["modes"]:
-        table.add_row(mode["key"], str(mode["size"]), f"{mode['size'] / total:.1%}", _words(mode["sets_apart"]), action(mode["key"]))
-    table.add_row("[dim]noise[/]", str(counts["noise"]), f"{counts['noise'] / total:.1%}", "[dim]outliers, not a mode[/]", "[dim]-[/]")
+        table.add_row(mode["key"], str(mode["size"]), f"{mode['size'] / total:.1%}", _words(mode["sets_apart"]), *action(mode["key"]))
+    table.add_row("[dim]noise[/]", str(counts["noise"]), f"{counts['noise'] / total:.1%}", "[dim]outliers, not a mode[/]",
+                  "[dim]-[/]", *(["[dim]-[/]"] if cells else []))
     console.print(table)
     orphans, _ = check_labels(labels, mode_keys(catalogue))
     if orphans:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 
 import pyarrow.parquet as pq
 import pytest
@@ -34,7 +35,7 @@ def tiny(tmp_path_factory):
 
 
 @pytest.mark.sim
-def test_the_trials_are_the_same_bytes_in_process_and_on_two_workers(tiny, outcome, tmp_path):
+def test_the_trials_are_the_same_bytes_in_process_and_on_two_workers(tiny, outcome, capsys, monkeypatch):
     assert outcome("run", "actions", "--task", TASK, "--root", tiny.root, "--workers", "0", *SMALL) == 0
     one = {name: (tiny.actions_dir / name).read_bytes() for name in ("trials.parquet", "summary.json")}
     assert outcome("run", "actions", "--task", TASK, "--root", tiny.root, "--workers", "2", *SMALL,
@@ -63,6 +64,25 @@ def test_the_trials_are_the_same_bytes_in_process_and_on_two_workers(tiny, outco
         assert mode["recommended"] in candidates
     units = {f.name: f.metadata[b"unit"].decode() for f in pq.read_schema(tiny.actions_dir / "trials.parquet")}
     assert units["cost_s"] == "s"
+
+    # the labeller's table shows each mode's measured best beside its label
+    monkeypatch.setenv("COLUMNS", "250")
+    capsys.readouterr()
+    assert outcome("modes", TASK, "--root", tiny.root) == 0
+    out = capsys.readouterr().out
+    assert "measured best" in out
+    for mode in summary["modes"]:
+        best = next(f for f in mode["primitives"] if f["primitive"] == mode["best"])
+        line = next(line for line in out.splitlines() if f" {mode['key']} " in line)
+        assert f"{best['primitive']} {best['p_success']:.0%}" in line, line
+
+
+def test_the_modes_table_has_no_measured_column_before_the_stage_ran(tiny, outcome, capsys, tmp_path, monkeypatch):
+    root = tmp_path
+    shutil.copytree(tiny.modes_dir, TaskPaths(root, TASK).modes_dir)
+    monkeypatch.setenv("COLUMNS", "250")
+    assert outcome("modes", TASK, "--root", root) == 0
+    assert "measured best" not in capsys.readouterr().out
 
 
 @pytest.mark.parametrize(("key", "value"), [("actions.trials", 0), ("actions.episodes_per_mode", -1),
