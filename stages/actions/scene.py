@@ -1,18 +1,15 @@
 """An episode's final scene for a primitive, with the kinematic pusher when it needs one,
 and the object rows of the state a primitive leaves.
 
-The pusher is a mocap box added to the task's own ``final_scene`` model: the model's
-MJCF is written back by MuJoCo (``mj_saveLastXML``, right after ``final_scene`` compiled
-it), the box is added with :class:`mujoco.MjSpec`, and the result is checked to be the
-same scene plus one body. Its collision bits make it touch the objects only (it passes
-through the container and the ground, as an arm reaching over a wall would not collide
-with it in this simplified model).
+The pusher is a mocap box added to the task's own scene before it is compiled (the
+task's ``final_spec``, the spec its ``final_scene`` compiles), then the objects are posed
+at rest as ``final_scene`` poses them. Its collision bits make it touch the objects only:
+it passes through the container and the ground (an arm reaching over a wall, not
+modelled), so it pushes wherever the objects are.
 """
 
 from __future__ import annotations
 
-import tempfile
-from pathlib import Path
 from typing import Any
 
 import mujoco
@@ -20,52 +17,40 @@ import numpy as np
 
 from stages.actions.base import ActionScene
 from stages.tasks.base import Task
-from stages.tasks.physics import FINAL_POSE_COLUMNS, PhysicsParams, body_contacts, free_joint_addresses
+from stages.tasks.physics import FINAL_POSE_COLUMNS, PhysicsParams, body_contacts, free_joint_addresses, pose_at_rest
 
 PUSHER_HALF_SIZE_M = (0.01, 0.04, 0.02)  # the pad: thickness along the push, width, height (half sizes)
 PUSHER_HIDDEN_M = (0.0, 0.0, -10.0)  # where the pusher waits: under the ground, touching nothing
 _PUSHER_CONTYPE = 2  # only the objects' geoms get this bit in their conaffinity
-_BODY_FIELDS = ("body_pos", "body_quat", "body_ipos", "body_iquat", "body_mass", "body_inertia")
-_GEOM_FIELDS = ("geom_size", "geom_pos", "geom_quat", "geom_rbound", "geom_aabb", "geom_friction", "geom_solref",
-                "geom_solimp", "geom_margin", "geom_gap")
 
 
-def _with_pusher(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[mujoco.MjModel, mujoco.MjData]:
-    """``model`` (just compiled from XML) plus the mocap pusher, posed as ``data``."""
-    with tempfile.TemporaryDirectory() as folder:
-        path = Path(folder) / "scene.xml"
-        mujoco.mj_saveLastXML(str(path), model)
-        spec = mujoco.MjSpec.from_string(path.read_text())
+def pusher_scene(task: Task, episode: dict, objects: list[dict], physics: PhysicsParams) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """The task's final scene plus the mocap pusher (body ``pusher``, geom ``pusher/pad``), at rest."""
+    if task.final_spec is None:
+        raise ValueError(f"task {task.name!r} has no final_spec: a pusher cannot be added to its scene")
+    spec = task.final_spec(episode, objects, physics)
     for geom in spec.geoms:
         if geom.name.startswith("o"):
             geom.conaffinity |= _PUSHER_CONTYPE
     body = spec.worldbody.add_body(name="pusher", mocap=True, pos=list(PUSHER_HIDDEN_M))
     body.add_geom(name="pusher/pad", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(PUSHER_HALF_SIZE_M),
                   contype=_PUSHER_CONTYPE, conaffinity=0, rgba=[0.9, 0.5, 0.1, 1.0])
-    pushed = spec.compile()
-    if not (pushed.nbody == model.nbody + 1 and pushed.nq == model.nq and pushed.ngeom == model.ngeom + 1
-            and pushed.opt.timestep == model.opt.timestep and pushed.opt.integrator == model.opt.integrator):
-        raise RuntimeError("the scene rebuilt with a pusher differs from the task's final scene")
-    # The MJCF round trip rounds numbers to a few digits; the task's own values are put back.
-    for name in _BODY_FIELDS:
-        getattr(pushed, name)[: model.nbody] = getattr(model, name)
-    for name in _GEOM_FIELDS:
-        getattr(pushed, name)[: model.ngeom] = getattr(model, name)
-    new = mujoco.MjData(pushed)
-    mujoco.mj_setConst(pushed, new)  # what depends on the restored masses and inertias
-    new.qpos[:] = data.qpos
-    mujoco.mj_forward(pushed, new)
-    return pushed, new
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    pose_at_rest(model, data, objects)
+    return model, data
 
 
 def action_scene(task: Task, task_params: Any, physics: PhysicsParams, episode: dict, objects: list[dict],
                  judged: int, pusher: bool = False) -> ActionScene:
-    """The scene of ``episode`` at rest (the task's ``final_scene``), for acting on object ``judged``."""
-    model, data = task.final_scene(episode, objects, physics)
-    pusher_id = None
+    """The scene of ``episode`` at rest (the task's ``final_scene``; with the pusher, its
+    ``final_spec`` plus the pusher), for acting on object ``judged``."""
     if pusher:
-        model, data = _with_pusher(model, data)
+        model, data = pusher_scene(task, episode, objects, physics)
         pusher_id = int(model.body_mocapid[model.body("pusher").id])
+    else:
+        model, data = task.final_scene(episode, objects, physics)
+        pusher_id = None
     body_ids = [model.body(f"o{i}").id for i in range(len(objects))]
     return ActionScene(task, task_params, physics, model, data, episode, objects, judged, body_ids, pusher_id)
 

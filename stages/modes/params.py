@@ -82,6 +82,9 @@ class ActionsParams(Section):
                     raise ValueError(f"actions.candidates.{task}: unknown primitive {name!r}."
                                      f"{did_you_mean(name, PRIMITIVES.names())} Known primitives: "
                                      f"{', '.join(PRIMITIVES.names())}")
+                if PRIMITIVES.get(name).pusher and TASKS.get(task).final_spec is None:
+                    raise ValueError(f"actions.candidates.{task}: {name} needs a pusher in the task's scene, and "
+                                     f"{task} has no final_spec to add it to")
                 missing = [key for key in PRIMITIVES.get(name).needs if key not in fields]
                 if missing:
                     raise ValueError(f"actions.candidates.{task}: {name} needs tasks.{task}.{missing[0]}, "

@@ -121,6 +121,10 @@ class Task:
             of the released object (world frame, metres), for a task with a frame before the
             release: the gripper stands there in that frame (``render.randomise``, the
             robustness suite's ``occluder`` shift).
+        final_spec: ``(episode row, object rows, physics params) -> mujoco.MjSpec``, the
+            uncompiled scene that ``final_scene`` compiles (the same bodies, geoms and
+            options, objects not yet posed), for a caller that adds bodies before compiling:
+            the corrective actions' pusher (:mod:`stages.actions`).
     """
 
     name: str
@@ -141,6 +145,7 @@ class Task:
     render_scene: Callable[..., RenderScene] | None = None
     kind: Literal["placement", "pile"] = "placement"
     release_point: Callable[[dict, list[dict]], tuple[float, float, float]] | None = None
+    final_spec: Callable[..., Any] | None = None
 
     def default_params(self) -> TaskParams:
         return self.params_model(**self.defaults)

@@ -131,9 +131,13 @@ def test_the_pusher_scene_is_the_tasks_scene_plus_one_body():
     plain = action_scene(CUBOID, CUBOID.default_params(), PHYSICS, episode, objects, 0)
     pushed = action_scene(CUBOID, CUBOID.default_params(), PHYSICS, episode, objects, 0, pusher=True)
     assert pushed.model.nbody == plain.model.nbody + 1 and pushed.pusher == 0 and plain.pusher is None
-    assert np.array_equal(pushed.model.geom_size[: plain.model.ngeom], plain.model.geom_size)
+    n = plain.model.ngeom
+    for name in ("geom_size", "geom_pos", "geom_quat", "geom_friction", "geom_type", "geom_bodyid", "geom_contype"):
+        assert np.array_equal(getattr(pushed.model, name)[:n], getattr(plain.model, name)), name
+    assert np.array_equal(pushed.model.body_mass[: plain.model.nbody], plain.model.body_mass)
+    assert pushed.model.opt.timestep == plain.model.opt.timestep
     assert np.array_equal(pushed.data.qpos, plain.data.qpos)
-    assert np.allclose(pushed.data.xpos[: plain.model.nbody], plain.data.xpos, atol=1e-12)
+    assert np.array_equal(pushed.data.xpos[: plain.model.nbody], plain.data.xpos)
 
 
 def test_candidates_name_registered_primitives_and_tasks():

@@ -189,6 +189,16 @@ def simulate_scene(scene: CuboidScene, physics: PhysicsParams, episode: int = 0)
     )
 
 
+def _final_xml(episode: dict, objects: list[dict], physics: PhysicsParams) -> str:
+    container = Container(
+        episode["container_x_m"], episode["container_y_m"], episode["container_yaw_rad"],
+        episode["container_inner_x_m"], episode["container_inner_y_m"], episode["container_height_m"],
+        episode["wall_thickness_m"],
+    )
+    sizes = np.array([[o["size_x_m"], o["size_y_m"], o["size_z_m"]] for o in objects])
+    return _model_xml(container, sizes, physics)
+
+
 def final_scene(episode: dict, objects: list[dict], physics: PhysicsParams) -> tuple[mujoco.MjModel, mujoco.MjData]:
     """The MuJoCo scene of an episode at rest, rebuilt from its table rows (for rendering).
 
@@ -196,16 +206,15 @@ def final_scene(episode: dict, objects: list[dict], physics: PhysicsParams) -> t
         episode: a row of the episodes table (``placement.episodes``).
         objects: that episode's rows of the objects table, in object order.
     """
-    container = Container(
-        episode["container_x_m"], episode["container_y_m"], episode["container_yaw_rad"],
-        episode["container_inner_x_m"], episode["container_inner_y_m"], episode["container_height_m"],
-        episode["wall_thickness_m"],
-    )
-    sizes = np.array([[o["size_x_m"], o["size_y_m"], o["size_z_m"]] for o in objects])
-    model = mujoco.MjModel.from_xml_string(_model_xml(container, sizes, physics))
+    model = mujoco.MjModel.from_xml_string(_final_xml(episode, objects, physics))
     data = mujoco.MjData(model)
     pose_at_rest(model, data, objects)
     return model, data
+
+
+def final_spec(episode: dict, objects: list[dict], physics: PhysicsParams) -> mujoco.MjSpec:
+    """The scene :func:`final_scene` compiles, as an :class:`mujoco.MjSpec` (objects not yet posed)."""
+    return mujoco.MjSpec.from_string(_final_xml(episode, objects, physics))
 
 
 def _touches(model: mujoco.MjModel, data: mujoco.MjData, n: int) -> list[dict]:
@@ -234,6 +243,7 @@ def _make_cuboid_task(name: str, doc: str, **defaults) -> Task:
         trajectory_profile=TRAJECTORY_V1, features_schema=FEATURES_V1,
         simulate_episode=simulate_cuboid_episode, extract_features=placement_features, final_scene=final_scene,
         mode_features=CLUSTER_FEATURES, feature_words=FEATURE_WORDS, doc=doc, defaults=defaults,
+        final_spec=final_spec,
     )
 
 
