@@ -45,8 +45,8 @@ actions:                     # corrective-action primitives tried on each mode's
   candidates:                # task -> the primitives it tries
     cuboid_placement: [no_action, push_towards_centre, regrasp_and_place]
     cuboid_placement_single: [no_action, push_towards_centre, regrasp_and_place]
-    clutter_placement: []
-    stacking: []
+    clutter_placement: [no_action, push_towards_centre, regrasp_and_place]
+    stacking: []             # no primitive for a stack yet
   primitives:                # cost_s: a nominal effort figure (planning and motion time, s), not a measurement
     no_action:
       cost_s: 0.0

@@ -1,5 +1,5 @@
 """An episode's final scene for a primitive, with the kinematic pusher when it needs one,
-and the object rows of the state a primitive leaves.
+and the object rows of the state a primitive leaves (by the task's own ``rest_rows``).
 
 The pusher is a mocap box added to the task's own scene before it is compiled (the
 task's ``final_spec``, the spec its ``final_scene`` compiles), then the objects are posed
@@ -17,7 +17,7 @@ import numpy as np
 
 from stages.actions.base import ActionScene
 from stages.tasks.base import Task
-from stages.tasks.physics import FINAL_POSE_COLUMNS, PhysicsParams, body_contacts, free_joint_addresses, pose_at_rest
+from stages.tasks.physics import PhysicsParams, pose_at_rest
 
 PUSHER_HALF_SIZE_M = (0.01, 0.04, 0.02)  # the pad: thickness along the push, width, height (half sizes)
 PUSHER_HIDDEN_M = (0.0, 0.0, -10.0)  # where the pusher waits: under the ground, touching nothing
@@ -67,43 +67,8 @@ def body_corners(model: mujoco.MjModel, data: mujoco.MjData, body: int) -> np.nd
 
 
 def state_rows(scene: ActionScene) -> list[dict]:
-    """The object rows as the scene now is: ``final_*`` poses, speeds and contacts at rest.
-
-    Contacts follow the task contract's geom names (``o<i>/...``, ``container/<part>``,
-    ``ground``): ``container_contacts`` counts the container parts touched,
-    ``object_contacts`` the other objects touched, ``ground_contact`` whether the ground is.
-    """
-    model, data = scene.model, scene.data
-    owner: dict[int, tuple[str, Any]] = {}
-    for g in range(model.ngeom):
-        name = model.geom(g).name
-        if name.startswith("container/"):
-            owner[g] = ("container", name)
-        elif name == "ground":
-            owner[g] = ("ground", None)
-        elif name.startswith("o") and "/" in name and name[1 : name.index("/")].isdigit():
-            owner[g] = ("object", int(name[1 : name.index("/")]))
-    touches = [{"container": set(), "objects": set(), "ground": False} for _ in scene.objects]
-    for g1, g2 in body_contacts(model, data):
-        for a, b in ((g1, g2), (g2, g1)):
-            kind, who = owner.get(a, (None, None))
-            if kind != "object":
-                continue
-            other, what = owner.get(b, (None, None))
-            if other == "object" and what != who:
-                touches[who]["objects"].add(what)
-            elif other == "container":
-                touches[who]["container"].add(what)
-            elif other == "ground":
-                touches[who]["ground"] = True
-    qpos_adr, qvel_adr = free_joint_addresses(model, scene.body_ids)
-    rows = []
-    for i, row in enumerate(scene.objects):
-        q, v = data.qpos[qpos_adr[i] : qpos_adr[i] + 7], data.qvel[qvel_adr[i] : qvel_adr[i] + 6]
-        rows.append({
-            **row, **dict(zip(FINAL_POSE_COLUMNS, map(float, q))),
-            "final_speed_m_s": float(np.linalg.norm(v[:3])), "final_angular_speed_rad_s": float(np.linalg.norm(v[3:])),
-            "container_contacts": len(touches[i]["container"]), "object_contacts": len(touches[i]["objects"]),
-            "ground_contact": touches[i]["ground"],
-        })
-    return rows
+    """The object rows as the scene now is, tabulated by the task's own ``rest_rows``
+    (``final_*`` poses, speeds, contacts at rest; the other columns kept)."""
+    if scene.task.rest_rows is None:
+        raise ValueError(f"task {scene.task.name!r} has no rest_rows: what an action leaves cannot be tabulated")
+    return scene.task.rest_rows(scene.model, scene.data, scene.objects)

@@ -48,7 +48,7 @@ def _primitives_model() -> type[Section]:
 PrimitivesParams = _primitives_model()
 ALL_PRIMITIVES = ("no_action", "push_towards_centre", "regrasp_and_place")
 DEFAULT_CANDIDATES = {"cuboid_placement": ALL_PRIMITIVES, "cuboid_placement_single": ALL_PRIMITIVES,
-                      "clutter_placement": (), "stacking": ()}
+                      "clutter_placement": ALL_PRIMITIVES, "stacking": ()}
 
 
 class ActionsParams(Section):
@@ -77,6 +77,9 @@ class ActionsParams(Section):
                 raise ValueError(f"actions.candidates.{task}: unknown task.{did_you_mean(task, TASKS.names())} "
                                  f"Known tasks: {', '.join(TASKS.names())}")
             fields = TASKS.get(task).params_model.model_fields
+            if names and TASKS.get(task).rest_rows is None:
+                raise ValueError(f"actions.candidates.{task}: the task has no rest_rows to tabulate what an action "
+                                 "leaves, so it can list no primitive")
             for name in names:
                 if name not in PRIMITIVES:
                     raise ValueError(f"actions.candidates.{task}: unknown primitive {name!r}."

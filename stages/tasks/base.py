@@ -125,6 +125,10 @@ class Task:
             uncompiled scene that ``final_scene`` compiles (the same bodies, geoms and
             options, objects not yet posed), for a caller that adds bodies before compiling:
             the corrective actions' pusher (:mod:`stages.actions`).
+        rest_rows: ``(model, data, object rows) -> object rows``: the rows of a scene built by
+            ``final_scene`` (or ``final_spec``) as the scene now is, tabulated as ``simulate``
+            tabulates an episode's end: ``final_*`` poses, speeds, contacts at rest (the
+            other columns kept); what a corrective action leaves is judged from them.
     """
 
     name: str
@@ -146,6 +150,7 @@ class Task:
     kind: Literal["placement", "pile"] = "placement"
     release_point: Callable[[dict, list[dict]], tuple[float, float, float]] | None = None
     final_spec: Callable[..., Any] | None = None
+    rest_rows: Callable[[Any, Any, list[dict]], list[dict]] | None = None
 
     def default_params(self) -> TaskParams:
         return self.params_model(**self.defaults)

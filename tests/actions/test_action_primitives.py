@@ -20,6 +20,7 @@ from stages.placement.simulate import simulate_shard
 from stages.tasks import TASKS
 from stages.tasks.container import Container
 from stages.tasks.cuboid.task import CuboidScene, simulate_scene
+from tests.conftest import REPO
 
 PHYSICS = SimulateParams().physics
 TOLERANCE_M = 0.002
@@ -56,10 +57,7 @@ def test_every_listed_primitive_keeps_the_primitive_contract(task_name, name):
     primitive = PRIMITIVES.get(name)
     assert primitive.params_model().cost_s >= 0.0
     assert all(key in type(task.default_params()).model_fields for key in primitive.needs)
-    params = task.default_params().model_copy(update={"episodes": 2})
-    episodes, objects, _ = simulate_shard(Shard(0, 0, 2), task_name, params, SimulateParams(), Provenance("", 0, "simulate", "t"))
-    episode = next(row for row in episodes.to_pylist() if row["status"] == "ok")
-    rows = sorted((o for o in objects.to_pylist() if o["episode"] == episode["episode"]), key=lambda o: o["object"])
+    episode, rows = next(_episodes(task_name))
     first, again = _trial(task, episode, rows, name, 7), _trial(task, episode, rows, name, 7)
     assert first.status in STATUSES
     assert all(math.isfinite(v) for v in first.sampled.values())
@@ -67,7 +65,34 @@ def test_every_listed_primitive_keeps_the_primitive_contract(task_name, name):
     if first.status == "ok":
         assert first.features == judge(task, episode, first.objects, 0, TOLERANCE_M)
         assert [o["object"] for o in first.objects] == [o["object"] for o in rows]
-        assert all(o["size_x_m"] == r["size_x_m"] for o, r in zip(first.objects, rows))
+        kept = [c for c in rows[0] if not c.startswith(("final_", "supported_by_")) and not c.endswith("_contacts")
+                and c != "ground_contact"]
+        assert [[o[c] for c in kept] for o in first.objects] == [[r[c] for c in kept] for r in rows]  # NaN is NaN in lists
+
+
+def _episodes(task_name: str, n: int = 2):
+    task = TASKS.get(task_name)
+    params = task.default_params().model_copy(update={"episodes": n})
+    if "assets_dir" in type(params).model_fields:
+        params = params.model_copy(update={"assets_dir": str(REPO / "assets" / "ycb")})
+    episodes, objects, _ = simulate_shard(Shard(0, 0, n), task_name, params, SimulateParams(), Provenance("", 0, "simulate", "t"))
+    for episode in episodes.to_pylist():
+        if episode["status"] == "ok":
+            yield episode, sorted((o for o in objects.to_pylist() if o["episode"] == episode["episode"]), key=lambda o: o["object"])
+
+
+@pytest.mark.sim
+@pytest.mark.parametrize("task_name", sorted({task for task, _ in LISTED}))
+def test_rest_rows_of_a_rebuilt_scene_are_the_rows_simulate_wrote(task_name):
+    """A task that lists primitives tabulates a scene at rest as simulate did: the same poses,
+    contacts and supports from the rebuilt final scene (speeds: the rebuilt scene is still)."""
+    task = TASKS.get(task_name)
+    for episode, rows in _episodes(task_name, 3):
+        model, data = task.final_scene(episode, rows, PHYSICS)
+        again = task.rest_rows(model, data, rows)
+        for row, new in zip(rows, again):
+            moving = {"final_speed_m_s", "final_angular_speed_rad_s"}
+            assert {k: v for k, v in new.items() if k not in moving} == {k: v for k, v in row.items() if k not in moving}
 
 
 @pytest.mark.sim

@@ -266,6 +266,14 @@ def final_scene(episode: dict, objects: list[dict], physics: PhysicsParams) -> t
         episode: a row of the episodes table (``clutter.episodes``).
         objects: that episode's rows of the objects table, in object order.
     """
+    model = final_spec(episode, objects, physics).compile()
+    data = mujoco.MjData(model)
+    pose_at_rest(model, data, objects)
+    return model, data
+
+
+def final_spec(episode: dict, objects: list[dict], physics: PhysicsParams) -> mujoco.MjSpec:
+    """The scene :func:`final_scene` compiles, as an :class:`mujoco.MjSpec` (objects not yet posed)."""
     container = episode_container(episode)
     folder = str(ycb.resolve_assets_dir(episode["assets_dir"]))
     spec = _base_spec(physics, "clutter_placement")
@@ -273,7 +281,4 @@ def final_scene(episode: dict, objects: list[dict], physics: PhysicsParams) -> t
     for i, row in enumerate(objects):
         shape = ObjectShape.of(ycb.load_asset(folder, row["asset"]), row["collision"])
         _add_object(spec, shape, f"o{i}", physics, MANIPULAND_RGBA if i == 0 else CLUTTER_RGBA)
-    model = spec.compile()
-    data = mujoco.MjData(model)
-    pose_at_rest(model, data, objects)
-    return model, data
+    return spec

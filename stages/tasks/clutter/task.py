@@ -66,7 +66,15 @@ from schemas.clutter import (
 )
 from stages.tasks.base import TASKS, EpisodeResult, SceneBox, Task
 from stages.tasks.clutter.features import clutter_features
-from stages.tasks.clutter.models import CLUTTER_RGBA, MANIPULAND_RGBA, PoolScene, final_scene, pool_scene, scene_shapes
+from stages.tasks.clutter.models import (
+    CLUTTER_RGBA,
+    MANIPULAND_RGBA,
+    PoolScene,
+    final_scene,
+    final_spec,
+    pool_scene,
+    scene_shapes,
+)
 from stages.tasks.clutter.render import render_scene
 from stages.tasks.clutter.scene import ClutterPlacementParams, ClutterScene, sample_scene
 from stages.tasks.container import CONTAINER_PARTS
@@ -267,16 +275,21 @@ def _object_row(pool: PoolScene, scene: ClutterScene, episode: int, i: int, k: i
 
 
 def _touches(pool: PoolScene, ks: list[int]) -> list[dict]:
-    """Per object: container parts, other objects and ground touched, and what holds it up.
+    """:func:`touches` of the pool's bodies ``ks`` (in object order)."""
+    return touches(pool.model, pool.data, [pool.bodies[k] for k in ks], pool.part_geoms, pool.ground)
 
-    A touch is a contact within 1 mm (as :func:`stages.tasks.physics.body_contacts`); it
-    *supports* an object when the contact normal, pointing into that object, is within
-    60 degrees of up.
+
+def touches(m: mujoco.MjModel, d: mujoco.MjData, bodies: list[int], part_geoms: list[int], ground: int) -> list[dict]:
+    """Per object (body ``bodies[i]``): container parts, other objects and ground touched, and what holds it up.
+
+    ``part_geoms`` are the container's geoms in :data:`CONTAINER_PARTS` order, ``ground``
+    the ground plane's geom. A touch is a contact within 1 mm (as
+    :func:`stages.tasks.physics.body_contacts`); it *supports* an object when the contact
+    normal, pointing into that object, is within 60 degrees of up.
     """
-    m, d = pool.model, pool.data
-    object_of_body = {pool.bodies[k]: i for i, k in enumerate(ks)}
-    part_of_geom = dict(zip(pool.part_geoms, CONTAINER_PARTS))
-    touches = [{"container": set(), "objects": set(), "ground": False, "supports": set()} for _ in ks]
+    object_of_body = {b: i for i, b in enumerate(bodies)}
+    part_of_geom = dict(zip(part_geoms, CONTAINER_PARTS))
+    found = [{"container": set(), "objects": set(), "ground": False, "supports": set()} for _ in bodies]
     for contact in d.contact[: d.ncon]:
         if contact.dist > 1e-3:
             continue
@@ -286,7 +299,7 @@ def _touches(pool: PoolScene, ks: list[int]) -> list[dict]:
             i = object_of_body.get(int(m.geom_bodyid[a]))
             if i is None:
                 continue
-            record, other = touches[i], object_of_body.get(int(m.geom_bodyid[b]))
+            record, other = found[i], object_of_body.get(int(m.geom_bodyid[b]))
             supports = up >= SUPPORT_MIN_NORMAL_Z
             if other is not None and other != i:
                 record["objects"].add(other)
@@ -294,14 +307,35 @@ def _touches(pool: PoolScene, ks: list[int]) -> list[dict]:
             elif b in part_of_geom:
                 record["container"].add(part_of_geom[b])
                 kind = "floor" if part_of_geom[b] == "floor" else "wall"
-            elif b == pool.ground:
+            elif b == ground:
                 record["ground"] = True
                 kind = "ground"
             else:
                 continue
             if supports:
                 record["supports"].add(kind)
-    return touches
+    return found
+
+
+def rest_rows(model: mujoco.MjModel, data: mujoco.MjData, objects: list[dict]) -> list[dict]:
+    """The object rows of a :func:`final_scene` model as it now is (``final_*`` poses, speeds,
+    contacts and supports, tabulated as an episode's end is; the other columns kept)."""
+    bodies = [model.body(f"o{i}").id for i in range(len(objects))]
+    found = touches(model, data, bodies, [model.geom(f"container/{part}").id for part in CONTAINER_PARTS],
+                    model.geom("ground").id)
+    rows = []
+    for row, body, touch in zip(objects, bodies, found):
+        joint = model.body_jntadr[body]
+        a, v = model.jnt_qposadr[joint], model.jnt_dofadr[joint]
+        rows.append({
+            **row, **{f"final_{key}": float(value) for key, value in zip(POSE_KEYS, data.qpos[a : a + 7])},
+            "final_speed_m_s": float(np.linalg.norm(data.qvel[v : v + 3])),
+            "final_angular_speed_rad_s": float(np.linalg.norm(data.qvel[v + 3 : v + 6])),
+            "container_contacts": len(touch["container"]), "object_contacts": len(touch["objects"]),
+            "ground_contact": touch["ground"],
+            **{f"supported_by_{s}": s in touch["supports"] for s in ("floor", "wall", "object", "ground")},
+        })
+    return rows
 
 
 def release_point(episode: dict, objects: list[dict]) -> tuple[float, float, float]:
@@ -321,4 +355,5 @@ TASKS.add("clutter_placement", Task(
     scene_before_release=functools.partial(rows_before_release, prefix="before", released_role="manipuland"),
     release_point=release_point,
     render_scene=render_scene,  # final_scene's geometry from models compiled once per process
+    final_spec=final_spec, rest_rows=rest_rows,
 ))

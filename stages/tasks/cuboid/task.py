@@ -30,7 +30,7 @@ from schemas.features import CLUSTER_FEATURES, FEATURE_WORDS, FEATURES_V1
 from schemas.placement import EPISODES_V1, OBJECTS_V1, TRAJECTORY_V1
 from stages.tasks.base import GROUND_RGBA, TASKS, EpisodeResult, SceneBox, Task
 from stages.tasks.container import CONTAINER_PARTS, Container, NominalContainer, sample_container
-from stages.tasks.physics import PhysicsParams, body_contacts, pose_at_rest, settle
+from stages.tasks.physics import FINAL_POSE_COLUMNS, PhysicsParams, body_contacts, pose_at_rest, settle
 from stages.tasks.placement_features import placement_features
 from stages.tasks.settings import PlacementTaskParams, RenderSettings, TrainSettings
 
@@ -217,6 +217,24 @@ def final_spec(episode: dict, objects: list[dict], physics: PhysicsParams) -> mu
     return mujoco.MjSpec.from_string(_final_xml(episode, objects, physics))
 
 
+def rest_rows(model: mujoco.MjModel, data: mujoco.MjData, objects: list[dict]) -> list[dict]:
+    """The object rows of a :func:`final_scene` model as it now is (``final_*`` poses, speeds and
+    contacts, tabulated as :func:`simulate_scene` does; the other columns kept)."""
+    touches = _touches(model, data, len(objects))
+    rows = []
+    for i, row in enumerate(objects):
+        joint = model.body_jntadr[model.body(f"o{i}").id]
+        a, v = model.jnt_qposadr[joint], model.jnt_dofadr[joint]
+        rows.append({
+            **row, **{key: float(data.qpos[a + j]) for j, key in enumerate(FINAL_POSE_COLUMNS)},
+            "final_speed_m_s": float(np.linalg.norm(data.qvel[v : v + 3])),
+            "final_angular_speed_rad_s": float(np.linalg.norm(data.qvel[v + 3 : v + 6])),
+            "container_contacts": len(touches[i]["container"]), "object_contacts": len(touches[i]["objects"]),
+            "ground_contact": touches[i]["ground"],
+        })
+    return rows
+
+
 def _touches(model: mujoco.MjModel, data: mujoco.MjData, n: int) -> list[dict]:
     """Per object: container parts touched, other objects touched, ground touched."""
     object_of_geom = {model.geom(f"o{i}/box").id: i for i in range(n)}
@@ -243,7 +261,7 @@ def _make_cuboid_task(name: str, doc: str, **defaults) -> Task:
         trajectory_profile=TRAJECTORY_V1, features_schema=FEATURES_V1,
         simulate_episode=simulate_cuboid_episode, extract_features=placement_features, final_scene=final_scene,
         mode_features=CLUSTER_FEATURES, feature_words=FEATURE_WORDS, doc=doc, defaults=defaults,
-        final_spec=final_spec,
+        final_spec=final_spec, rest_rows=rest_rows,
     )
 
 
