@@ -160,6 +160,11 @@ stages:
         - tasks.${item}
       outs:
         - datasets/${item}/actions
+      plots:
+        - datasets/${item}/actions.csv:
+            x: p_success
+            y: mode_primitive
+            template: bar_horizontal
   render:
     foreach: ${placement_tasks}
     do:

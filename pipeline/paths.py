@@ -59,6 +59,11 @@ class TaskPaths:
         return self.dataset / "actions"
 
     @property
+    def actions_plot(self) -> Path:
+        """The DVC plot of stage ``actions``: P(success) per mode and primitive, with its interval."""
+        return self.dataset / "actions.csv"
+
+    @property
     def depth_dir(self) -> Path:
         """Depth frames: ``frames-NNNNN.parquet`` and ``.mcap`` per shard."""
         return self.dataset / "depth"

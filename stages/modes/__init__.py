@@ -43,6 +43,7 @@ STAGES = (
         dvc=(DvcStage(over="placement",
                       params=("actions", "simulate.seed", "simulate.physics", "features.bounds_tolerance_m", "tasks.{task}"),
                       deps=(str(TEMPLATE.episodes_dir), f"{MODES}/modes.parquet", f"{MODES}/modes.json"),
-                      outs=(Output(ACTIONS),)),),
+                      outs=(Output(ACTIONS), Output(str(TEMPLATE.actions_plot), kind="plots", plot={
+                          "x": "p_success", "y": "mode_primitive", "template": "bar_horizontal"}))),),
     ),
 )

@@ -10,7 +10,8 @@ standardised centroid is nearest.
 
 Writes ``datasets/<task>/actions/``: ``trials.parquet`` (:data:`schemas.actions.ACTION_TRIALS_V1`)
 and ``summary.json`` (per mode and primitive P(success) with its 95 % Wilson interval,
-the mean cost, the best and the recommended primitive; :mod:`stages.modes.action_summary`).
+the mean cost, the best and the recommended primitive; :mod:`stages.modes.action_summary`);
+and the DVC plot ``datasets/<task>/actions.csv`` (the same rates and intervals).
 
 Randomness: a placement's draw key and every trial's generator come from
 ``simulate.seed`` through streams of their own, keyed by (task, episode, object) and
@@ -23,6 +24,7 @@ Recipe: ``outcome run actions --task cuboid_placement``; then ``outcome modes cu
 
 from __future__ import annotations
 
+import csv
 import functools
 import json
 from collections import defaultdict
@@ -32,7 +34,7 @@ import numpy as np
 import pyarrow as pa
 
 from pipeline.artefacts import read_parquet, write_parquet
-from pipeline.atomic import staged_dir
+from pipeline.atomic import atomic_path, staged_dir
 from pipeline.params import params_hash
 from pipeline.provenance import Provenance, file_digest
 from pipeline.runner import Shard, make_shards, run_shards, task_key
@@ -120,6 +122,18 @@ def _centroids(catalogue: dict[str, Any]) -> dict[str, Any]:
             "centroids_z": ((centres - mean) / scale).tolist()}
 
 
+def _write_plot(path, modes: list[dict]) -> None:
+    """The DVC plot: one row per mode and primitive judged at least once."""
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["mode_primitive", "p_success", "ci95_low", "ci95_high", "mean_cost_s", "judged"])
+        for mode in modes:
+            for f in mode["primitives"]:
+                if f["judged"]:
+                    writer.writerow([f"{mode['key']} / {f['primitive']}", f["p_success"], *f["ci95"],
+                                     f["mean_cost_s"], f["judged"]])
+
+
 def run(ctx: StageContext) -> dict[str, Any]:
     task = TASKS.get(ctx.task)
     params: ActionsParams = ctx.params.actions
@@ -176,6 +190,7 @@ def run(ctx: StageContext) -> dict[str, Any]:
     with staged_dir(paths.actions_dir) as out:
         write_parquet(out / "trials.parquet", table, ACTION_TRIALS_V1, provenance)
         write_summary(out / "summary.json", summary)
+    _write_plot(paths.actions_plot, summary_modes)
     printed: dict[str, Any] = {"trials": len(trial_rows), "placements": sum(len(v) for v in drawn.values())}
     for mode in summary_modes:
         for f in mode["primitives"]:

@@ -37,10 +37,11 @@ def tiny(tmp_path_factory):
 @pytest.mark.sim
 def test_the_trials_are_the_same_bytes_in_process_and_on_two_workers(tiny, outcome, capsys, monkeypatch):
     assert outcome("run", "actions", "--task", TASK, "--root", tiny.root, "--workers", "0", *SMALL) == 0
-    one = {name: (tiny.actions_dir / name).read_bytes() for name in ("trials.parquet", "summary.json")}
+    files = (tiny.actions_dir / "trials.parquet", tiny.actions_dir / "summary.json", tiny.actions_plot)
+    one = [path.read_bytes() for path in files]
     assert outcome("run", "actions", "--task", TASK, "--root", tiny.root, "--workers", "2", *SMALL,
                    "--set", "actions.shard_trials=7") == 0
-    two = {name: (tiny.actions_dir / name).read_bytes() for name in ("trials.parquet", "summary.json")}
+    two = [path.read_bytes() for path in files]
     assert one == two
 
     trials = read_parquet(tiny.actions_dir / "trials.parquet", ACTION_TRIALS_V1).to_pylist()
@@ -62,6 +63,9 @@ def test_the_trials_are_the_same_bytes_in_process_and_on_two_workers(tiny, outco
             assert all((t["new_mode"] == "success") == t["success"] for t in judged)
             assert all(math.isfinite(v) for t in rows for v in json.loads(t["sampled"]).values())
         assert mode["recommended"] in candidates
+    plotted = tiny.actions_plot.read_text().splitlines()
+    assert plotted[0].startswith("mode_primitive,p_success,ci95_low,ci95_high")
+    assert len(plotted) - 1 == sum(1 for m in summary["modes"] for f in m["primitives"] if f["judged"])
     units = {f.name: f.metadata[b"unit"].decode() for f in pq.read_schema(tiny.actions_dir / "trials.parquet")}
     assert units["cost_s"] == "s"
 
