@@ -41,7 +41,8 @@ from pipeline.runner import Shard, make_shards, run_shards, task_key
 from pipeline.stage import StageContext
 from schemas.actions import ACTION_TRIALS_V1
 from schemas.modes import MODES_V1, NOISE, SUCCESS
-from stages.actions import PRIMITIVES
+from stages.actions import PRIMITIVES, ActionParams
+from stages.actions.checks import check_candidates, primitive_params
 from stages.actions.trial import run_trial
 from stages.modes.action_summary import INTERVAL_DOC, primitive_summary, recommend, write_summary
 from stages.modes.catalogue import read_catalogue
@@ -88,12 +89,12 @@ def nearest_mode(features: dict[str, Any], columns: list[str], mean: np.ndarray,
 
 
 def actions_shard(shard: Shard, items: list[tuple], scenes: dict[int, tuple[dict, list[dict]]], task_name: str,
-                  task_params: Any, physics: Any, params: ActionsParams, bounds_tolerance_m: float, seed: int,
-                  centroids: dict[str, Any]) -> list[dict]:
+                  task_params: Any, physics: Any, primitives: dict[str, ActionParams], bounds_tolerance_m: float,
+                  seed: int, centroids: dict[str, Any]) -> list[dict]:
     """The trial rows of ``items[shard.start:shard.stop]``; runs on a dask worker, reads no file.
 
     Each item is ``(placement, episode, object, mode, primitive, trial)``; ``scenes`` maps
-    an episode to its row and object rows.
+    an episode to its row and object rows; ``primitives`` every primitive's resolved params.
     """
     task = TASKS.get(task_name)
     columns, keys = centroids["features"], centroids["keys"]
@@ -101,15 +102,15 @@ def actions_shard(shard: Shard, items: list[tuple], scenes: dict[int, tuple[dict
     rows = []
     for placement, episode, obj, mode, name, trial in items[shard.start : shard.stop]:
         primitive = PRIMITIVES.get(name)
-        primitive_params = getattr(params.primitives, name)
+        chosen = primitives[name]
         episode_row, object_rows = scenes[episode]
         judged = [o["object"] for o in object_rows].index(obj)
-        result = run_trial(task, task_params, physics, episode_row, object_rows, judged, primitive, primitive_params,
+        result = run_trial(task, task_params, physics, episode_row, object_rows, judged, primitive, chosen,
                            trial_rng(seed, task_name, episode, obj, name, trial), bounds_tolerance_m)
         new_mode = None if result.features is None else nearest_mode(result.features, columns, mean, scale, keys, centres)
         rows.append({"placement": placement, "episode": episode, "object": obj, "mode": mode, "primitive": name,
                      "trial": trial, "status": result.status, "success": result.success, "new_mode": new_mode,
-                     "cost_s": primitive_params.cost_s, "sampled": json.dumps(result.sampled, sort_keys=True)})
+                     "cost_s": chosen.cost_s, "sampled": json.dumps(result.sampled, sort_keys=True)})
     return rows
 
 
@@ -140,6 +141,8 @@ def run(ctx: StageContext) -> dict[str, Any]:
     seed = ctx.params.simulate.seed
     paths = ctx.paths
     candidates = tuple(params.candidates.get(ctx.task, ()))
+    primitives = primitive_params(params.primitives)
+    check_candidates(task, candidates, f"actions.candidates.{ctx.task}")
     catalogue = read_catalogue(paths.modes_dir / "modes.json")
     modes_table = read_parquet(paths.modes_dir / "modes.parquet", MODES_V1)
     episodes = read_parquet(paths.episodes_table, task.episode_schema)
@@ -158,11 +161,12 @@ def run(ctx: StageContext) -> dict[str, Any]:
     inputs = {str(p.relative_to(ctx.root)): file_digest(p) for p in (
         paths.episodes_table, paths.objects_table, paths.modes_dir / "modes.parquet", paths.modes_dir / "modes.json")}
     provenance = Provenance("", 0, STAGE, params_hash(
-        params.content_fields(), ctx.params.simulate.physics, {"seed": seed, "bounds_tolerance_m": ctx.params.features.bounds_tolerance_m}),
+        {**params.content_fields(), "primitives": {name: p.model_dump(mode="json") for name, p in primitives.items()}},
+        ctx.params.simulate.physics, {"seed": seed, "bounds_tolerance_m": ctx.params.features.bounds_tolerance_m}),
         inputs)
     work = functools.partial(
         actions_shard, items=items, scenes=scenes, task_name=ctx.task, task_params=ctx.task_params,
-        physics=ctx.params.simulate.physics, params=params, bounds_tolerance_m=ctx.params.features.bounds_tolerance_m,
+        physics=ctx.params.simulate.physics, primitives=primitives, bounds_tolerance_m=ctx.params.features.bounds_tolerance_m,
         seed=seed, centroids=_centroids(catalogue))
     shards = make_shards(len(items), params.shard_trials)
     results: dict[int, list[dict]] = {}

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import Field, create_model
+from pydantic import Field
 
 from pipeline.params import Section
 from pipeline.registry import did_you_mean
-from stages.actions import PRIMITIVES
 from stages.tasks import TASKS
 
 
@@ -38,14 +37,6 @@ class LabelsParams(Section):
     orphans: Literal["fail", "warn"] = Field("fail", description="fail the pipeline or warn on orphaned labels")
 
 
-def _primitives_model() -> type[Section]:
-    """``actions.primitives``: one block per registered primitive, its own parameter model."""
-    return create_model("PrimitivesParams", __base__=Section, **{
-        name: (PRIMITIVES.get(name).params_model, Field(default_factory=PRIMITIVES.get(name).params_model))
-        for name in PRIMITIVES})
-
-
-PrimitivesParams = _primitives_model()
 ALL_PRIMITIVES = ("no_action", "push_towards_centre", "regrasp_and_place")
 DEFAULT_CANDIDATES = {"cuboid_placement": ALL_PRIMITIVES, "cuboid_placement_single": ALL_PRIMITIVES,
                       "clutter_placement": ALL_PRIMITIVES, "stacking": ()}
@@ -54,6 +45,10 @@ DEFAULT_CANDIDATES = {"cuboid_placement": ALL_PRIMITIVES, "cuboid_placement_sing
 class ActionsParams(Section):
     """``actions``: which primitives each task tries on its failure modes, how often, and their params.
 
+    ``primitives.<name>`` overrides the primitive's own parameter model
+    (:mod:`stages.actions`); the stage checks those values and the primitive names of
+    ``candidates`` against the registry before any trial (:mod:`stages.actions.checks`),
+    so that this section, which every stage's params model holds, imports no primitive.
     Trial randomness comes from ``simulate.seed`` through a stream of its own
     (:mod:`stages.modes.actions`).
     """
@@ -65,32 +60,15 @@ class ActionsParams(Section):
     recommend_tolerance: float = Field(0.05, ge=0.0, le=1.0,
                                        description="recommend the cheapest whose lower bound is within this of the best's")
     shard_trials: int = Field(100, ge=1, le=1_000_000, description="trials per dask task")
-    primitives: PrimitivesParams = Field(default_factory=PrimitivesParams)
+    primitives: dict[str, dict[str, Any]] = Field(default_factory=dict,
+                                                  description="primitive -> overrides of its parameters")
 
     def content_fields(self) -> dict[str, Any]:
         """What shapes the trials: everything but the shard size, which changes no byte of them."""
         return self.model_dump(mode="json", exclude={"shard_trials"})
 
     def model_post_init(self, _context: Any) -> None:
-        for task, names in self.candidates.items():
+        for task in self.candidates:
             if task not in TASKS:
                 raise ValueError(f"actions.candidates.{task}: unknown task.{did_you_mean(task, TASKS.names())} "
                                  f"Known tasks: {', '.join(TASKS.names())}")
-            fields = TASKS.get(task).params_model.model_fields
-            if names and TASKS.get(task).rest_rows is None:
-                raise ValueError(f"actions.candidates.{task}: the task has no rest_rows to tabulate what an action "
-                                 "leaves, so it can list no primitive")
-            for name in names:
-                if name not in PRIMITIVES:
-                    raise ValueError(f"actions.candidates.{task}: unknown primitive {name!r}."
-                                     f"{did_you_mean(name, PRIMITIVES.names())} Known primitives: "
-                                     f"{', '.join(PRIMITIVES.names())}")
-                if PRIMITIVES.get(name).pusher and TASKS.get(task).final_spec is None:
-                    raise ValueError(f"actions.candidates.{task}: {name} needs a pusher in the task's scene, and "
-                                     f"{task} has no final_spec to add it to")
-                missing = [key for key in PRIMITIVES.get(name).needs if key not in fields]
-                if missing:
-                    raise ValueError(f"actions.candidates.{task}: {name} needs tasks.{task}.{missing[0]}, "
-                                     "which the task does not have")
-            if len(set(names)) != len(names):
-                raise ValueError(f"actions.candidates.{task} = {list(names)}: a primitive is listed twice")

@@ -4,14 +4,17 @@ they claim on hand-built scenes (a resting success, a cuboid propped on a wall).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
+from pipeline.errors import ConfigError
 from pipeline.provenance import Provenance
 from pipeline.runner import Shard
 from stages.actions import PRIMITIVES
+from stages.actions.checks import check_candidates, primitive_params
 from stages.actions.scene import action_scene
 from stages.actions.trial import judge, run_trial
 from stages.modes.params import ActionsParams
@@ -165,10 +168,20 @@ def test_the_pusher_scene_is_the_tasks_scene_plus_one_body():
     assert np.array_equal(pushed.data.xpos[: plain.model.nbody], plain.data.xpos)
 
 
-def test_candidates_name_registered_primitives_and_tasks():
-    with pytest.raises(ValueError, match=r"actions.candidates.cuboid_placement: unknown primitive 'push'.*no_action"):
-        ActionsParams(candidates={"cuboid_placement": ["push"]})
+def test_candidates_and_primitive_params_are_checked_against_the_registry():
+    with pytest.raises(ConfigError, match=r"actions.candidates.cuboid_placement: unknown primitive 'push'.*no_action"):
+        check_candidates(CUBOID, ["push"], "actions.candidates.cuboid_placement")
+    with pytest.raises(ConfigError, match="listed twice"):
+        check_candidates(CUBOID, ["no_action", "no_action"], "actions.candidates.cuboid_placement")
+    with pytest.raises(ConfigError, match="needs a pusher"):
+        check_candidates(dataclasses.replace(CUBOID, final_spec=None), ["push_towards_centre"], "k")
     with pytest.raises(ValueError, match="actions.candidates.cuboid_placment: unknown task"):
         ActionsParams(candidates={"cuboid_placment": ["no_action"]})
-    with pytest.raises(ValueError, match="listed twice"):
-        ActionsParams(candidates={"cuboid_placement": ["no_action", "no_action"]})
+    with pytest.raises(ConfigError, match=r"actions.primitives.regrasp_and_place.aim_noise_m = -1"):
+        primitive_params({"regrasp_and_place": {"aim_noise_m": -1}})
+    with pytest.raises(ConfigError, match=r"actions.primitives.no_action.speed: unknown key"):
+        primitive_params({"no_action": {"speed": 1}})
+    with pytest.raises(ConfigError, match=r"actions.primitives.shove: unknown primitive"):
+        primitive_params({"shove": {}})
+    resolved = primitive_params({"push_towards_centre": {"cost_s": 2.5}})
+    assert resolved["push_towards_centre"].cost_s == 2.5 and resolved["no_action"] == PRIMITIVES.get("no_action").params_model()
