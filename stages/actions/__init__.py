@@ -4,7 +4,8 @@ One module per primitive, each registering itself with :data:`PRIMITIVES` when t
 package imports it: :mod:`~stages.actions.no_action`,
 :mod:`~stages.actions.push_towards_centre`, :mod:`~stages.actions.regrasp_and_place`.
 The interface is :mod:`stages.actions.base`; a trial (act, settle, judge by the task's
-own rule) is :mod:`stages.actions.trial`. The stage that measures them per mode is
+own rule) is :mod:`stages.actions.trial`; the checks of the primitives' params and a
+task's candidates, :mod:`stages.actions.checks`. The stage that measures them per mode is
 ``actions`` (:mod:`stages.modes.actions`).
 """
 
