@@ -1,4 +1,4 @@
-"""Parameters of the mode stages: the ``modes`` and ``labels`` sections of ``params.yaml``."""
+"""Parameters of the mode stages: the ``modes``, ``labels`` and ``actions`` sections of ``params.yaml``."""
 
 from __future__ import annotations
 
@@ -7,6 +7,8 @@ from typing import Any, Literal
 from pydantic import Field
 
 from pipeline.params import Section
+from pipeline.registry import did_you_mean
+from stages.tasks import TASKS
 
 
 class ModesParams(Section):
@@ -33,3 +35,40 @@ class LabelsParams(Section):
     """``labels``: what to do with a label whose mode no longer exists."""
 
     orphans: Literal["fail", "warn"] = Field("fail", description="fail the pipeline or warn on orphaned labels")
+
+
+ALL_PRIMITIVES = ("no_action", "push_towards_centre", "regrasp_and_place")
+DEFAULT_CANDIDATES = {"cuboid_placement": ALL_PRIMITIVES, "cuboid_placement_single": ALL_PRIMITIVES,
+                      "clutter_placement": ALL_PRIMITIVES, "stacking": ()}
+
+
+class ActionsParams(Section):
+    """``actions``: which primitives each task tries on its failure modes, how often, and their params.
+
+    ``primitives.<name>`` overrides the primitive's own parameter model
+    (:mod:`stages.actions`); the stage checks those values and the primitive names of
+    ``candidates`` against the registry before any trial (:mod:`stages.actions.checks`),
+    so that this section, which every stage's params model holds, imports no primitive.
+    Trial randomness comes from ``simulate.seed`` through a stream of its own
+    (:mod:`stages.modes.actions`).
+    """
+
+    episodes_per_mode: int = Field(200, ge=1, le=1_000_000, description="failed placements drawn per mode")
+    trials: int = Field(5, ge=1, le=1000, description="trials of each candidate on each drawn placement")
+    candidates: dict[str, tuple[str, ...]] = Field(default_factory=lambda: dict(DEFAULT_CANDIDATES),
+                                                   description="task -> the primitives it tries")
+    recommend_tolerance: float = Field(0.05, ge=0.0, le=1.0,
+                                       description="recommend the cheapest whose lower bound is within this of the best's")
+    shard_trials: int = Field(100, ge=1, le=1_000_000, description="trials per dask task")
+    primitives: dict[str, dict[str, Any]] = Field(default_factory=dict,
+                                                  description="primitive -> overrides of its parameters")
+
+    def content_fields(self) -> dict[str, Any]:
+        """What shapes the trials: everything but the shard size, which changes no byte of them."""
+        return self.model_dump(mode="json", exclude={"shard_trials"})
+
+    def model_post_init(self, _context: Any) -> None:
+        for task in self.candidates:
+            if task not in TASKS:
+                raise ValueError(f"actions.candidates.{task}: unknown task.{did_you_mean(task, TASKS.names())} "
+                                 f"Known tasks: {', '.join(TASKS.names())}")
