@@ -109,6 +109,12 @@ stages:
         - pipeline
         - schemas
         - stages/__init__.py
+        - stages/actions/__init__.py
+        - stages/actions/base.py
+        - stages/actions/no_action.py
+        - stages/actions/push_towards_centre.py
+        - stages/actions/regrasp_and_place.py
+        - stages/actions/scene.py
         - stages/depth
         - stages/modes/__init__.py
         - stages/modes/catalogue.py
@@ -118,6 +124,7 @@ stages:
         - stages/tasks
       params:
         - labels
+        - actions.candidates
       outs:
         - datasets/${item}/modes/actions.json
   actions:

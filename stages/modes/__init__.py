@@ -5,7 +5,7 @@
   rebuilds (:mod:`stages.modes.keys`), the catalogue ``modes.json``
   (:mod:`stages.modes.catalogue`);
 - ``labels`` (:mod:`stages.modes.labels`): the labellers' ``labels/<task>.yaml`` checked
-  against the modes, into ``modes/actions.json``;
+  against the modes and the primitives each task tries, into ``modes/actions.json``;
 - ``actions`` (:mod:`stages.modes.actions`): the corrective-action primitives
   (:mod:`stages.actions`) tried on each mode's failures in MuJoCo, into ``actions/``.
 """
@@ -35,9 +35,10 @@ STAGES = (
     StageSpec(
         "labels", "check the labellers' corrective actions against the modes", "stages.modes.labels:run",
         section=("labels", LabelsParams),
-        dvc=(DvcStage(over="placement", params=("labels",), deps=(f"{MODES}/modes.json", str(TEMPLATE.labels)),
-                      outs=(Output(f"{MODES}/actions.json"),)),),
-    ),    StageSpec(
+        dvc=(DvcStage(over="placement", params=("labels", "actions.candidates"),
+                      deps=(f"{MODES}/modes.json", str(TEMPLATE.labels)), outs=(Output(f"{MODES}/actions.json"),)),),
+    ),
+    StageSpec(
         "actions", "try the corrective-action primitives on each mode's failures in MuJoCo", "stages.modes.actions:run",
         section=("actions", ActionsParams),
         dvc=(DvcStage(over="placement",
