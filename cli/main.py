@@ -140,6 +140,9 @@ def _parser() -> argparse.ArgumentParser:
     label = task_command("label", "attach a corrective action to a mode in labels/TASK.yaml")
     label.add_argument("mode", help="mode key (see 'outcome modes TASK')")
     label.add_argument("action", help='corrective action, e.g. "push towards the centre of the container"')
+    label.add_argument("--primitive", default=None, metavar="NAME",
+                       help="the corrective-action primitive that does it (one of actions.candidates.TASK in "
+                            "params.yaml; docs/actions.md), e.g. push_towards_centre")
     report = task_command("report", "write an HTML page of every mode with example scenes, for labellers")
     report.add_argument("--out", type=Path, default=None, help="output file (default: ROOT/reports/TASK.html)")
     report.add_argument("--examples", type=int, default=8, help="example pictures per mode (default: 8)")
@@ -228,7 +231,7 @@ def main(argv: list[str] | None = None) -> int:
             if args.command == "modes":
                 modes_command(root, args.task, out)
             else:
-                label_command(root, args.task, args.mode, args.action, out)
+                label_command(root, args.task, args.mode, args.action, out, args.primitive)
     except FactoryError as error:
         if _debugging(args):
             raise

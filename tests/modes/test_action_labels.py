@@ -5,6 +5,7 @@ Built by hand (a catalogue, a summary, a labels file): no simulation."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -38,11 +39,10 @@ def _summary() -> dict:
                  "best": "regrasp_and_place", "recommended": "regrasp_and_place"}]}
 
 
-@pytest.fixture
-def project(tmp_path) -> TaskPaths:
+def make_project(root: Path) -> TaskPaths:
     """A root with params.yaml, a two-mode catalogue and labels of both forms (no summary yet)."""
-    write_params(tmp_path)
-    paths = TaskPaths(tmp_path, TASK)
+    write_params(root)
+    paths = TaskPaths(root, TASK)
     paths.modes_dir.mkdir(parents=True)
     write_catalogue(paths.modes_dir / "modes.json", {
         "counts": {"placements": 1000, "failures": 900, "success": 100, "noise": 10},
@@ -53,6 +53,11 @@ def project(tmp_path) -> TaskPaths:
     paths.labels.write_text("# labels\nsuccess: no action\n# on edge\ninside-above-rim:\n  action: push it in\n"
                             "  primitive: push_towards_centre\n# outside\noutside-below-rim: regrasp and place\n")
     return paths
+
+
+@pytest.fixture
+def project(tmp_path) -> TaskPaths:
+    return make_project(tmp_path)
 
 
 def _with_summary(paths: TaskPaths) -> None:
@@ -103,3 +108,69 @@ def test_bad_label_mappings(tmp_path, text, message):
     (tmp_path / "l.yaml").write_text(text)
     with pytest.raises(InputError, match=message):
         read_label_entries(tmp_path / "l.yaml")
+
+
+def test_label_with_a_primitive_writes_the_mapping_and_prints_its_measured_rate(project, outcome, capsys):
+    _with_summary(project)
+    assert outcome("label", TASK, MODES[1], "regrasp and place", "--primitive", "regrasp_and_place",
+                   "--root", project.root) == 0
+    out = capsys.readouterr().out
+    assert read_label_entries(project.labels)[MODES[1]] == Label("regrasp and place", "regrasp_and_place")
+    text = project.labels.read_text()
+    assert f"{MODES[1]}:\n  action: regrasp and place\n  primitive: regrasp_and_place\n" in text
+    assert "# outside\n" in text and text.index("# on edge") < text.index(MODES[0])  # comments and order kept
+    assert f"measured on {MODES[1]}: regrasp_and_place 66.0% [56.3%, 74.4%] of 100 judged trials, cost 12 s" in out
+    assert "warning" not in out
+    # a measurably worse choice is set, and said so
+    assert outcome("label", TASK, MODES[0], "push", "--primitive", "push_towards_centre", "--root", project.root) == 0
+    out = capsys.readouterr().out.replace("\n", "")
+    assert "push_towards_centre 16.0% [10.1%, 24.4%]" in out
+    assert "measurably worse than regrasp_and_place (37.0% [28.2%, 46.9%])" in out
+    # plain text again: the primitive goes, the comment after it stays
+    assert outcome("label", TASK, MODES[0], "push", "--root", project.root) == 0
+    assert read_label_entries(project.labels)[MODES[0]] == Label("push")
+    assert "# outside\n" in project.labels.read_text()
+    assert "measured best on inside-above-rim: regrasp_and_place 37.0%" in capsys.readouterr().out
+
+
+def test_label_rejects_an_unknown_or_untried_primitive(project, outcome, capsys):
+    before = project.labels.read_text()
+    assert outcome("label", TASK, MODES[0], "shove", "--primitive", "push_towards_centr", "--root", project.root) == 2
+    err = capsys.readouterr().err.replace("\n", "")
+    assert "Did you mean 'push_towards_centre'" in err and "Known primitives: no_action" in err and MODES[0] in err
+    stacking = TaskPaths(project.root, "stacking")
+    stacking.modes_dir.mkdir(parents=True)
+    (stacking.modes_dir / "modes.json").write_text((project.modes_dir / "modes.json").read_text())
+    assert outcome("label", "stacking", MODES[0], "again", "--primitive", "no_action", "--root", project.root) == 2
+    assert "actions.candidates.stacking in params.yaml lists: none" in capsys.readouterr().err.replace("\n", "")
+    assert project.labels.read_text() == before and not stacking.labels.exists()
+
+
+def test_modes_shows_every_tried_primitive_and_flags_a_measurably_worse_label(project, outcome, capsys, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "200")
+    assert outcome("modes", TASK, "--root", project.root) == 0
+    out = capsys.readouterr().out
+    assert "push it in (push_towards_centre)" in out and "measured corrective actions" not in out
+    assert "warning" not in out
+    _with_summary(project)
+    assert outcome("modes", TASK, "--root", project.root) == 0
+    out = capsys.readouterr().out
+    rows = [line for line in out.splitlines() if "push_towards_centre" in line and "%" in line]
+    assert any("16.0%" in r and "[10.1%, 24.4%]" in r and " 6 " in r and "label" in r for r in rows), rows
+    best = next(line for line in out.splitlines() if "regrasp_and_place" in line and "37.0%" in line)
+    assert "best, recommended" in best
+    warning = next(line for line in out.splitlines() if line.startswith("warning:"))
+    assert warning == ("warning: mode inside-above-rim: the label's primitive push_towards_centre (16.0% [10.1%, 24.4%]) "
+                       "is measurably worse than regrasp_and_place (37.0% [28.2%, 46.9%])")
+    # a label within reach of the best is not flagged
+    project.labels.write_text(f"{MODES[1]}:\n  action: regrasp\n  primitive: regrasp_and_place\n")
+    assert outcome("modes", TASK, "--root", project.root) == 0
+    assert "warning" not in capsys.readouterr().out
+
+
+def test_a_label_text_is_printed_literally(project, outcome, capsys, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "200")
+    _with_summary(project)
+    project.labels.write_text(f"{MODES[0]}:\n  action: '[bold]push[/] it'\n  primitive: push_towards_centre\n")
+    assert outcome("modes", TASK, "--root", project.root) == 0
+    assert "[bold]push[/] it (push_towards_centre)" in capsys.readouterr().out
