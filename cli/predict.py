@@ -19,6 +19,8 @@ frames use 0.0002), 0 = no depth; or a ``.npy`` array of metres (H x W or H x W 
 no depth; at least the model's input size on each side. Corrective actions come from the
 labels of the project the model was trained in (recorded in the checkpoint; else
 ``--root``'s) unless ``--labels`` names a file; a mode without one is named in a warning.
+Where the label names a primitive and that project has measured it
+(``datasets/<task>/actions/summary.json``), its success rate on the mode is printed too.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import torch
 from rich.table import Table
 from rich.text import Text
 
+from cli.action_labels import by_mode, figures_of, rate_line
 from pipeline.errors import InputError
 from pipeline.paths import TaskPaths
 from stages.depth.bitmap import BitmapParams, Crop, cut, intensity_from_mm, plane_reference, resize
@@ -49,7 +52,8 @@ from stages.depth.planes import MIN_PLANE_PIXELS, PlaneRemovalParams, fit_plane,
 from stages.depth.registration import align_before
 from stages.depth.sobel import NEEDS_BEFORE, network_channels
 from stages.models.checkpoint import load_checkpoint
-from stages.modes.labels import read_labels
+from stages.modes.action_summary import read_summary
+from stages.modes.labels import read_label_entries
 
 
 def load_depth(path: Path, scale: float) -> np.ndarray:
@@ -206,7 +210,7 @@ def predict(model_path: Path, image_path: Path, scale: float, intrinsics_text: s
     with torch.inference_mode():
         probabilities = torch.softmax(model(x), dim=1)[0].numpy()
     labels_path = labels_path or default_labels(meta, root)
-    labels = read_labels(labels_path)
+    labels = read_label_entries(labels_path)
     classes = meta["classes"]
     modes = classes if meta["kind"] == "classifier" else classes[2:]
     unknown = [m for m in modes if m not in labels]
@@ -220,9 +224,35 @@ def predict(model_path: Path, image_path: Path, scale: float, intrinsics_text: s
         counts = np.array([(labels_map == i).sum() for i in range(len(classes))], dtype=float)[2:]
         scores = {c: float(n / counts.sum()) if counts.sum() else 0.0 for c, n in zip(modes, counts)}
     best = max(scores, key=scores.get)
+    label = labels.get(best)
     return {"model": str(model_path), "task": meta["task"], "kind": meta["kind"], "image": str(image_path),
-            "probabilities": scores, "mode": best, "action": labels.get(best), "labels": str(labels_path),
-            "unlabelled": unknown}
+            "probabilities": scores, "mode": best, "action": label.action if label else None,
+            "primitive": label.primitive if label else None, "labels": str(labels_path), "unlabelled": unknown,
+            **measured_action(meta, root, best, label.primitive if label else None)}
+
+
+def measured_action(meta: dict[str, Any], root: Path, mode: str, primitive: str | None) -> dict[str, Any]:
+    """``measured``: the figures of ``primitive`` on ``mode`` (P(success), 95 % interval, cost, trials)
+    from the actions summary of the model's project (:func:`default_summary`), or None where
+    there is none, the label names no primitive or it was not tried there; ``measured_best``:
+    the mode's best primitive's figures (or None); ``actions_summary``: the file read (or None)."""
+    path = default_summary(meta, root)
+    if path is None:
+        return {"measured": None, "measured_best": None, "actions_summary": None}
+    entry = by_mode(read_summary(path)).get(mode)
+    return {"measured": figures_of(entry, primitive), "measured_best": figures_of(entry, entry["best"] if entry else None),
+            "actions_summary": str(path)}
+
+
+def default_summary(meta: dict[str, Any], root: Path) -> Path | None:
+    """``datasets/<task>/actions/summary.json`` of the project the model was trained in (the
+    checkpoint's ``project``), else under ``root``; None where neither has one."""
+    for project in (meta.get("project"), root):
+        if project:
+            path = TaskPaths(Path(project), meta["task"]).actions_dir / "summary.json"
+            if path.exists():
+                return path
+    return None
 
 
 def default_labels(meta: dict[str, Any], root: Path) -> Path:
@@ -254,7 +284,18 @@ def print_prediction(result: dict[str, Any], as_json: bool, console) -> None:
     for mode, p in sorted(result["probabilities"].items(), key=lambda kv: -kv[1]):
         table.add_row(Text(mode), f"{p:.3f}", "")
     console.print(table)
-    console.print(Text.assemble("most likely: ", (result["mode"], "bold"), f" -> {result['action'] or 'UNLABELLED'}"))
+    primitive = f" ({result['primitive']})" if result.get("primitive") else ""
+    console.print(Text.assemble("most likely: ", (result["mode"], "bold"),
+                                f" -> {result['action'] or 'UNLABELLED'}{primitive}"))
+    if result.get("measured"):
+        console.print(Text(f"measured success of {rate_line(result['measured'])} on {result['mode']} "
+                           f"({result['actions_summary']})"), soft_wrap=True)
+    elif result.get("primitive") and result.get("actions_summary"):
+        console.print(Text(f"{result['primitive']} was not tried on {result['mode']} ({result['actions_summary']})"),
+                      soft_wrap=True)
+    best = result.get("measured_best")
+    if best and best["primitive"] != result.get("primitive"):
+        console.print(Text(f"measured best on {result['mode']}: {rate_line(best)}"), soft_wrap=True)
 
 
 def warn_unlabelled(result: dict[str, Any], console) -> None:

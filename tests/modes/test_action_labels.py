@@ -174,3 +174,48 @@ def test_a_label_text_is_printed_literally(project, outcome, capsys, monkeypatch
     project.labels.write_text(f"{MODES[0]}:\n  action: '[bold]push[/] it'\n  primitive: push_towards_centre\n")
     assert outcome("modes", TASK, "--root", project.root) == 0
     assert "[bold]push[/] it (push_towards_centre)" in capsys.readouterr().out
+
+
+def test_predict_prints_the_measured_rate_of_the_action_it_recommends(project, tmp_path, capsys):
+    from rich.console import Console
+
+    from cli.predict import measured_action, print_prediction
+
+    meta = {"task": TASK, "project": str(project.root)}
+    assert measured_action(meta, tmp_path / "elsewhere", MODES[0], "push_towards_centre")["measured"] is None
+    _with_summary(project)
+    found = measured_action(meta, tmp_path / "elsewhere", MODES[0], "push_towards_centre")
+    assert found["measured"]["p_success"] == 0.16 and found["measured_best"]["primitive"] == "regrasp_and_place"
+    assert found["actions_summary"] == str(project.actions_dir / "summary.json")
+    # no project recorded: the root's summary
+    assert measured_action({"task": TASK}, project.root, MODES[0], None)["measured"] is None
+    result = {"model": "m.pt", "task": TASK, "kind": "classifier", "image": "scan.png",
+              "probabilities": {MODES[0]: 0.7, "success": 0.3}, "mode": MODES[0], "action": "push it in",
+              "primitive": "push_towards_centre", "labels": str(project.labels), "unlabelled": [], **found}
+    print_prediction(result, False, Console(width=100))
+    out = capsys.readouterr().out
+    assert "most likely: inside-above-rim -> push it in (push_towards_centre)" in out
+    assert ("measured success of push_towards_centre 16.0% [10.1%, 24.4%] of 100 judged trials, cost 6 s on "
+            "inside-above-rim") in out
+    assert "measured best on inside-above-rim: regrasp_and_place 37.0% [28.2%, 46.9%]" in out
+    print_prediction(result, True, Console(width=100))
+    printed = json.loads(capsys.readouterr().out)
+    assert printed["measured"]["ci95"] == [0.101, 0.244] and printed["primitive"] == "push_towards_centre"
+
+
+def test_predict_reports_the_label_primitive_and_its_rate(project, tmp_path, monkeypatch):
+    """predict() end to end with a stand-in checkpoint: the labels and summary of the model's project."""
+    import numpy as np
+    import torch
+
+    import cli.predict as predict_module
+
+    meta = {"task": TASK, "project": str(project.root), "kind": "classifier", "classes": ["success", *MODES],
+            "input_spec": {"height": 4, "width": 4}, "intrinsics": {}}
+    monkeypatch.setattr(predict_module, "load_checkpoint", lambda path: (lambda x: torch.tensor([[0.0, 3.0, 1.0]]), meta))
+    monkeypatch.setattr(predict_module, "model_input", lambda *args: np.zeros((1, 4, 4), np.float32))
+    np.save(tmp_path / "depth.npy", np.ones((8, 8), np.float32))
+    _with_summary(project)
+    result = predict_module.predict(tmp_path / "m.pt", tmp_path / "depth.npy", 0.001, None, None, None, tmp_path)
+    assert result["mode"] == MODES[0] and result["action"] == "push it in" and result["primitive"] == "push_towards_centre"
+    assert result["measured"]["p_success"] == 0.16 and result["labels"] == str(project.labels)
