@@ -2,8 +2,12 @@
 
 For every mode (success first, then the failure modes by size, then the noise): its
 size and share, the features that set it apart, its current corrective action (or
-UNLABELLED), and pictures of example final scenes, the judged object in orange. Pictures
-are embedded as PNG data URIs, so the page is a single file that opens anywhere.
+UNLABELLED) and the primitive the label names, and pictures of example final scenes, the
+judged object in orange. Once stage ``actions`` has run, each failure mode also shows
+every tried primitive with its measured P(success), 95 % interval and cost, the label's
+choice marked, and a warning where that choice is measurably worse than the mode's best
+(:mod:`cli.action_labels`). Pictures are embedded as PNG data URIs, so the page is a
+single file that opens anywhere.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import pyarrow.compute as pc
 from rich.console import Console
 from rich.progress import Progress
 
+from cli.action_labels import by_mode, figures_of, not_tried, summary_of, worse_warning
 from cli.scene_pictures import ScenePainter, png_data_uri
 from pipeline.artefacts import read_parquet
 from pipeline.atomic import atomic_path
@@ -25,7 +30,7 @@ from pipeline.paths import TaskPaths
 from schemas.modes import MODES_V1, NOISE, SUCCESS
 from stages.catalogue import load_project_params
 from stages.modes.catalogue import read_catalogue
-from stages.modes.labels import UNLABELLED, read_labels
+from stages.modes.labels import UNLABELLED, Label, read_label_entries
 from stages.tasks import TASKS
 
 _CSS = """
@@ -37,6 +42,7 @@ section{background:#fff;border:1px solid #ddd;border-radius:8px;padding:16px;mar
 .grid{display:grid;grid-template-columns:repeat(auto-fill,minmax(240px,1fr));gap:8px}
 figure{margin:0} figure img{width:100%;border-radius:4px;border:1px solid #ccc}
 figcaption{font-size:.8em;color:#555;font-family:monospace}
+.primitive{font-family:monospace;color:#236} .warn{color:#a60;font-weight:600} tr.chosen td{font-weight:700}
 table{border-collapse:collapse} td,th{padding:2px 10px;border-bottom:1px solid #eee;text-align:left}
 """
 
@@ -72,16 +78,49 @@ def _pictures(paths: TaskPaths, task_name: str, physics: Any, wanted: dict[str, 
     return pictures
 
 
-def _section(title: str, key: str, size: int, share: str, apart: list[dict], action: str | None, figures: str) -> str:
-    label = (f'<span class="action">{html.escape(action)}</span>' if action
-             else f'<span class="unlabelled">{UNLABELLED}</span>')
+def measured_html(key: str, mode: dict | None, label: Label | None, summary_path: Path) -> str:
+    """The table of every primitive tried on mode ``key`` (rate, 95 % interval, cost; the label's
+    choice, the best and the recommended marked) and a warning where the label's primitive is
+    measurably worse than the best or was not tried; "" when the mode was not measured."""
+    if mode is None:
+        return ""
+    chosen = label.primitive if label else None
+    rows = []
+    for figures in mode["primitives"]:
+        name, (low, high) = figures["primitive"], figures["ci95"]
+        judged = bool(figures["judged"])
+        marks = [word for word, hit in (("label", name == chosen), ("best", name == mode["best"]),
+                                        ("recommended", name == mode["recommended"])) if hit]
+        cost = "-" if figures["mean_cost_s"] is None else f"{figures['mean_cost_s']:g}"
+        rate = f"{figures['p_success']:.1%}" if judged else "-"
+        interval = f"[{low:.1%}, {high:.1%}]" if judged else "-"
+        row_class = ' class="chosen"' if name == chosen else ""
+        rows.append(f'<tr{row_class}><td class="primitive">{html.escape(name)}</td><td>{rate}</td><td>{interval}</td>'
+                    f"<td>{cost}</td><td>{figures['judged']}</td><td>{', '.join(marks)}</td></tr>")
+    warning = None
+    if chosen is not None:
+        warning = (not_tried(key, chosen, summary_path) if figures_of(mode, chosen) is None
+                   else worse_warning(key, chosen, mode))
+    warn_html = f'<p class="warn">warning: {html.escape(warning)}</p>' if warning else ""
+    return ("<table><tr><th>primitive</th><th>P(success)</th><th>95 % interval</th><th>cost (s)</th>"
+            f"<th>judged trials</th><th></th></tr>{''.join(rows)}</table>{warn_html}")
+
+
+def _section(title: str, key: str, size: int, share: str, apart: list[dict], label_entry: Label | None, figures: str,
+             measured: str = "") -> str:
+    if label_entry is None:
+        label = f'<span class="unlabelled">{UNLABELLED}</span>'
+    else:
+        label = f'<span class="action">{html.escape(label_entry.action)}</span>'
+        if label_entry.primitive:
+            label += f' (primitive <span class="primitive">{html.escape(label_entry.primitive)}</span>)'
     rows = "".join(
         f"<tr><td>{html.escape(a['feature'])}</td><td>{'higher' if a['difference_sd'] > 0 else 'lower'}</td>"
         f"<td>{a['difference_sd']:+.2f} sd</td></tr>" for a in apart
     )
     apart_html = f"<table><tr><th>feature</th><th></th><th>vs other failures</th></tr>{rows}</table>" if rows else ""
     return (f'<section id="mode-{html.escape(key)}"><h2>{html.escape(title)} <span class="key">{html.escape(key)}</span></h2>'
-            f"<p>{size} placements ({share}). Corrective action: {label}</p>{apart_html}"
+            f"<p>{size} placements ({share}). Corrective action: {label}</p>{apart_html}{measured}"
             f'<div class="grid">{figures}</div></section>')
 
 
@@ -89,7 +128,9 @@ def build_report(root: Path, task: str, physics: Any, examples: int, console) ->
     """The HTML text of the labeller's report of ``task`` under ``root``."""
     paths = TaskPaths(root, task)
     catalogue = read_catalogue(paths.modes_dir / "modes.json")
-    labels = read_labels(paths.labels)
+    labels = read_label_entries(paths.labels)
+    modes = by_mode(summary_of(paths))
+    summary_path = paths.actions_dir / "summary.json"
     wanted = _placements_by_mode(paths, catalogue, examples)
     pictures = _pictures(paths, task, physics, wanted, console)
     counts = catalogue["counts"]
@@ -103,7 +144,8 @@ def build_report(root: Path, task: str, physics: Any, examples: int, console) ->
                          [], labels.get(SUCCESS), figures(SUCCESS))]
     for mode in catalogue["modes"]:
         sections.append(_section("Failure mode", mode["key"], mode["size"], f"{mode['share_of_failures']:.1%} of failures",
-                                 mode["sets_apart"], labels.get(mode["key"]), figures(mode["key"])))
+                                 mode["sets_apart"], labels.get(mode["key"]), figures(mode["key"]),
+                                 measured_html(mode["key"], modes.get(mode["key"]), labels.get(mode["key"]), summary_path)))
     if counts["noise"]:
         sections.append(f'<section id="noise"><h2>Outliers <span class="key">{NOISE}</span></h2><p>{counts["noise"]} '
                         f'failures ({catalogue["noise_share_of_failures"]:.1%}) in low-density regions: no mode, no action.</p>'

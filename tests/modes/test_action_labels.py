@@ -7,8 +7,14 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
+import torch
+from rich.console import Console
 
+from cli import predict as predict_module
+from cli import report
+from cli.predict import measured_action, print_prediction
 from pipeline.errors import InputError
 from pipeline.paths import TaskPaths
 from stages.actions import PRIMITIVES
@@ -45,7 +51,8 @@ def make_project(root: Path) -> TaskPaths:
     paths = TaskPaths(root, TASK)
     paths.modes_dir.mkdir(parents=True)
     write_catalogue(paths.modes_dir / "modes.json", {
-        "counts": {"placements": 1000, "failures": 900, "success": 100, "noise": 10},
+        "counts": {"placements": 1000, "failures": 900, "success": 100, "noise": 10}, "noise_share_of_failures": 0.011,
+        "score": "silhouette - noise_penalty * noise share", "chosen": {"eps": 0.1, "min_samples": 20, "score": 0.5},
         "modes": [{"key": key, "size": size, "share_of_failures": size / 900, "exemplars": [],
                    "sets_apart": [{"feature": "rel_xy_max", "difference_sd": sd}]}
                   for key, size, sd in ((MODES[0], 300, -1.0), (MODES[1], 590, 1.0))]})
@@ -177,10 +184,6 @@ def test_a_label_text_is_printed_literally(project, outcome, capsys, monkeypatch
 
 
 def test_predict_prints_the_measured_rate_of_the_action_it_recommends(project, tmp_path, capsys):
-    from rich.console import Console
-
-    from cli.predict import measured_action, print_prediction
-
     meta = {"task": TASK, "project": str(project.root)}
     assert measured_action(meta, tmp_path / "elsewhere", MODES[0], "push_towards_centre")["measured"] is None
     _with_summary(project)
@@ -205,11 +208,6 @@ def test_predict_prints_the_measured_rate_of_the_action_it_recommends(project, t
 
 def test_predict_reports_the_label_primitive_and_its_rate(project, tmp_path, monkeypatch):
     """predict() end to end with a stand-in checkpoint: the labels and summary of the model's project."""
-    import numpy as np
-    import torch
-
-    import cli.predict as predict_module
-
     meta = {"task": TASK, "project": str(project.root), "kind": "classifier", "classes": ["success", *MODES],
             "input_spec": {"height": 4, "width": 4}, "intrinsics": {}}
     monkeypatch.setattr(predict_module, "load_checkpoint", lambda path: (lambda x: torch.tensor([[0.0, 3.0, 1.0]]), meta))
@@ -219,3 +217,22 @@ def test_predict_reports_the_label_primitive_and_its_rate(project, tmp_path, mon
     result = predict_module.predict(tmp_path / "m.pt", tmp_path / "depth.npy", 0.001, None, None, None, tmp_path)
     assert result["mode"] == MODES[0] and result["action"] == "push it in" and result["primitive"] == "push_towards_centre"
     assert result["measured"]["p_success"] == 0.16 and result["labels"] == str(project.labels)
+
+
+def test_the_report_shows_the_measured_table_and_the_warning(project, monkeypatch):
+    monkeypatch.setattr(report, "_placements_by_mode", lambda paths, catalogue, examples: {})
+    monkeypatch.setattr(report, "_pictures", lambda *args: {})
+    page = report.build_report(project.root, TASK, None, 2, None)
+    assert "P(success)" not in page and "primitive <span class=\"primitive\">push_towards_centre</span>" in page
+    _with_summary(project)
+    project.labels.write_text(f"{MODES[0]}:\n  action: push <it> in\n  primitive: push_towards_centre\n")
+    page = report.build_report(project.root, TASK, None, 2, None)
+    edge = page[page.index(f'id="mode-{MODES[0]}"'):page.index(f'id="mode-{MODES[1]}"')]
+    assert "push &lt;it&gt; in" in edge and "<it>" not in edge
+    assert ('<tr class="chosen"><td class="primitive">push_towards_centre</td><td>16.0%</td><td>[10.1%, 24.4%]</td>'
+            "<td>6</td><td>100</td><td>label</td></tr>") in edge
+    assert "<td>37.0%</td><td>[28.2%, 46.9%]</td><td>12</td><td>100</td><td>best, recommended</td>" in edge
+    assert ("warning: mode inside-above-rim: the label&#x27;s primitive push_towards_centre (16.0% [10.1%, 24.4%]) "
+            "is measurably worse than regrasp_and_place (37.0% [28.2%, 46.9%])") in edge
+    outside = page[page.index(f'id="mode-{MODES[1]}"'):]
+    assert "66.0%" in outside and "warning" not in outside
