@@ -46,7 +46,7 @@ actions:                     # corrective-action primitives tried on each mode's
     cuboid_placement: [no_action, push_towards_centre, regrasp_and_place]
     cuboid_placement_single: [no_action, push_towards_centre, regrasp_and_place]
     clutter_placement: [no_action, push_towards_centre, regrasp_and_place]
-    stacking: []             # no primitive for a stack yet
+    stacking: [no_action, regrasp_and_place, clear_and_restart]   # no push: a box beside a stack cannot be pushed up onto it
   primitives:                # cost_s: a nominal effort figure (planning and motion time, s), not a measurement
     no_action:
       cost_s: 0.0
@@ -62,7 +62,9 @@ actions:                     # corrective-action primitives tried on each mode's
       height_noise_m: 0.02
     regrasp_and_place:       # released again above the container with the task's release perturbation
       cost_s: 12.0
-      aim_noise_m: 0.05      # sd of the release point about the centre, per axis
+      aim_noise_m: 0.05      # sd of the release point about the centre, per axis (stacking: the task's own release)
+    clear_and_restart:       # the scene rebuilt as before the release, the object released afresh (stacking)
+      cost_s: 60.0
 
 tasks:
   cuboid_placement:          # SPEC A1 / thesis sec. 4.2

@@ -104,6 +104,10 @@ class Primitive:
         doc: one line for the docs and ``outcome list``.
         pusher: whether its scene needs the kinematic pusher body.
         needs: the ``tasks.<task>`` keys it reads (a task without them cannot list it).
+        hooks: the optional :class:`~stages.tasks.base.Task` hooks it calls (a task without
+            them cannot list it).
+        needs_unless: a Task hook that, where the task has it, the primitive uses in place
+            of the ``needs`` keys (``release_again``: a task's own release).
     """
 
     name: str
@@ -112,6 +116,16 @@ class Primitive:
     doc: str
     pusher: bool = False
     needs: tuple[str, ...] = ()
+    hooks: tuple[str, ...] = ()
+    needs_unless: str | None = None
+
+    def missing(self, task: Task) -> list[str]:
+        """What ``task`` lacks for this primitive: ``tasks.<task>.<key>`` and ``Task.<hook>`` names."""
+        hooks = [f"Task.{h}" for h in self.hooks if getattr(task, h) is None]
+        if self.needs_unless is not None and getattr(task, self.needs_unless) is not None:
+            return hooks
+        fields = task.params_model.model_fields
+        return hooks + [f"tasks.{task.name}.{k}" for k in self.needs if k not in fields]
 
 
 PRIMITIVES: Registry[Primitive] = Registry("action primitive")

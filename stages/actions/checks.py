@@ -54,12 +54,11 @@ def check_candidates(task: Task, names: Sequence[str], key: str) -> None:
     if names and task.rest_rows is None:
         raise ConfigError(f"params.yaml: {key}: task {task.name} has no rest_rows to tabulate what an action leaves, "
                           "so it can list no primitive")
-    fields = task.params_model.model_fields
     for name in names:
         primitive = PRIMITIVES.get(name)
         if primitive.pusher and task.final_spec is None:
             raise ConfigError(f"params.yaml: {key}: {name} needs a pusher in the task's scene, and {task.name} has no "
                               "final_spec to add it to")
-        missing = [k for k in primitive.needs if k not in fields]
+        missing = primitive.missing(task)
         if missing:
-            raise ConfigError(f"params.yaml: {key}: {name} needs tasks.{task.name}.{missing[0]}, which the task does not have")
+            raise ConfigError(f"params.yaml: {key}: {name} needs {missing[0]}, which the task does not have")

@@ -1,6 +1,9 @@
 """``regrasp_and_place``: the judged object is lifted out and released again above the container.
 
-The other objects stay where they are. The release is the task's own: an orientation
+The other objects stay where they are. A task with a ``release_again`` hook (stacking:
+the placed box released afresh above the stack as it now is) releases it with that hook,
+its own perturbation, and ``aim_noise_m`` is not used. Otherwise the release is the
+container task's: an orientation
 with roll, pitch and yaw ``~ U(tasks.<task>.orientation_rad)`` (extrinsic x-y-z), the
 object's bounding sphere ``tasks.<task>.release_clearance_m`` above the rim, at rest; the
 release point is the container's centre plus the arm's aim error ``N(0, aim_noise_m)``
@@ -32,9 +35,13 @@ class RegraspParams(ActionParams):
 def regrasp_and_place(scene: ActionScene, params: RegraspParams, rng: np.random.Generator) -> ActionOutcome:
     """Release the judged object again above the container and settle.
 
-    Draws, in this order: the x and y aim errors, then roll, pitch and yaw.
+    Draws, in this order: the x and y aim errors, then roll, pitch and yaw (or, for a task
+    with ``release_again``, what that hook draws).
     """
     model, data, body = scene.model, scene.data, scene.judged_body
+    if scene.task.release_again is not None:
+        sampled, fall_s = scene.task.release_again(model, data, scene.objects, scene.judged, scene.task_params, rng)
+        return ActionOutcome(scene.settle(min_time_s=fall_s), sampled)
     task_params = scene.task_params
     aim = rng.normal(0.0, params.aim_noise_m, size=2)
     euler = rng.uniform(*task_params.orientation_rad, size=3)
@@ -67,4 +74,4 @@ def regrasp_and_place(scene: ActionScene, params: RegraspParams, rng: np.random.
 PRIMITIVES.add("regrasp_and_place", Primitive(
     "regrasp_and_place", RegraspParams, regrasp_and_place,
     "the object lifted out and released again above the container, with the task's release perturbation",
-    needs=("orientation_rad", "release_clearance_m")))
+    needs=("orientation_rad", "release_clearance_m"), needs_unless="release_again"))

@@ -129,6 +129,13 @@ class Task:
             ``final_scene`` (or ``final_spec``) as the scene now is, tabulated as ``simulate``
             tabulates an episode's end: ``final_*`` poses, speeds, contacts at rest (the
             other columns kept); what a corrective action leaves is judged from them.
+        release_again: ``(model, data, object rows, judged, task params, rng) -> (drawn,
+            fall time in s)``: in a scene built by ``final_scene``, puts object ``judged`` at
+            a release drawn afresh from ``rng`` with the task's own release perturbation
+            above the scene as it now is (pose and velocity in ``data``, world frame);
+            ``drawn`` maps each drawn value's name (with its unit) to the value. For a task
+            whose release is relative to other objects (a stack): the corrective actions
+            ``regrasp_and_place`` and ``clear_and_restart`` release with it.
     """
 
     name: str
@@ -151,6 +158,7 @@ class Task:
     release_point: Callable[[dict, list[dict]], tuple[float, float, float]] | None = None
     final_spec: Callable[..., Any] | None = None
     rest_rows: Callable[[Any, Any, list[dict]], list[dict]] | None = None
+    release_again: Callable[..., tuple[dict[str, float], float]] | None = None
 
     def default_params(self) -> TaskParams:
         return self.params_model(**self.defaults)

@@ -8,6 +8,7 @@ import dataclasses
 import math
 
 import numpy as np
+import pyarrow as pa
 import pytest
 
 from pipeline.errors import ConfigError
@@ -59,18 +60,27 @@ def test_every_listed_primitive_keeps_the_primitive_contract(task_name, name):
     task = TASKS.get(task_name)
     primitive = PRIMITIVES.get(name)
     assert primitive.params_model().cost_s >= 0.0
-    assert all(key in type(task.default_params()).model_fields for key in primitive.needs)
+    assert primitive.missing(task) == []
     episode, rows = next(_episodes(task_name))
-    first, again = _trial(task, episode, rows, name, 7), _trial(task, episode, rows, name, 7)
+    judged = _judged(task, episode, rows)
+    first, again = (_trial(task, episode, rows, name, 7, judged=judged) for _ in range(2))
     assert first.status in STATUSES
     assert all(math.isfinite(v) for v in first.sampled.values())
     assert (first.status, first.success, first.sampled, first.objects) == (again.status, again.success, again.sampled, again.objects)
     if first.status == "ok":
-        assert first.features == judge(task, episode, first.objects, 0, TOLERANCE_M)
+        assert first.features == judge(task, episode, first.objects, judged, TOLERANCE_M)
         assert [o["object"] for o in first.objects] == [o["object"] for o in rows]
         kept = [c for c in rows[0] if not c.startswith(("final_", "supported_by_")) and not c.endswith("_contacts")
-                and c != "ground_contact"]
+                and c not in ("ground_contact", "support_contact")]
         assert [[o[c] for c in kept] for o in first.objects] == [[r[c] for c in kept] for r in rows]  # NaN is NaN in lists
+
+
+def _judged(task, episode: dict, rows: list[dict]) -> int:
+    """Index of the first object the task's features judge (stacking: the placed box, the last)."""
+    episodes = pa.Table.from_pylist([episode]).select(task.episode_schema.column_names()).cast(task.episode_schema.arrow())
+    table = pa.Table.from_pylist(rows).select(task.object_schema.column_names()).cast(task.object_schema.arrow())
+    judged = task.extract_features(episodes, table, TOLERANCE_M).column("object")[0].as_py()
+    return [r["object"] for r in rows].index(judged)
 
 
 def _episodes(task_name: str, n: int = 2):

@@ -76,3 +76,19 @@ def body_pose(asset: YcbAsset, centre: np.ndarray, rotation: np.ndarray) -> np.n
     quat = np.empty(4)
     mujoco.mju_mat2Quat(quat, r_body.ravel())
     return np.concatenate([centre - r_body @ asset.box_pos_m, quat])
+
+
+def release_pose(asset: YcbAsset, rest_axis: int, top_centre: np.ndarray, top_yaw: float, stack_top_m: float,
+                 offset_m: np.ndarray, yaw: float, roll: float, pitch: float, clearance_m: float) -> np.ndarray:
+    """Body pose ``[x, y, z, qw, qx, qy, qz]`` of a box released above a stack (world frame, m).
+
+    The box stands on the face of ``rest_axis``, yawed ``yaw`` from the top member's yaw
+    ``top_yaw`` and tilted by ``roll`` then ``pitch``; its centre is ``offset_m`` from the top
+    member's centre ``top_centre`` along the top member's yaw axes, its lowest corner
+    ``clearance_m`` above ``stack_top_m``.
+    """
+    rotation = box_rotation(top_yaw + yaw, rest_axis, roll, pitch)
+    centre = np.array(top_centre, dtype=float)
+    centre[:2] += rot_z(top_yaw)[:2, :2] @ np.asarray(offset_m)
+    centre[2] = stack_top_m + half_height(rotation, asset.box_half_extents_m) + clearance_m
+    return body_pose(asset, centre, rotation)

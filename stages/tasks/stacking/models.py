@@ -143,20 +143,25 @@ def compiled_scene(folder: str, names: tuple[str, ...], timestep_s: float, integ
 # --- rebuilding a final scene ---------------------------------------------------------------
 
 
-def final_scene(episode: dict, objects: list[dict], physics: PhysicsParams) -> tuple[mujoco.MjModel, mujoco.MjData]:
-    """The episode's scene at rest, rebuilt from its table rows (for rendering; a fresh model the caller may edit).
+def final_spec(episode: dict, objects: list[dict], physics: PhysicsParams) -> mujoco.MjSpec:
+    """The uncompiled scene :func:`final_scene` compiles: the ground and one box body per object row.
 
     The boxes come from the rows themselves (size, box pose in the body frame, mass), so no
     asset folder is read.
     """
-    assets = tuple(_asset_from_row(row) for row in objects)
-    model = build_spec(assets, physics).compile()
+    return build_spec(tuple(asset_from_row(row) for row in objects), physics)
+
+
+def final_scene(episode: dict, objects: list[dict], physics: PhysicsParams) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """The episode's scene at rest, rebuilt from its table rows (:func:`final_spec`, compiled and
+    posed; for rendering and the corrective actions, a fresh model the caller may edit)."""
+    model = final_spec(episode, objects, physics).compile()
     data = mujoco.MjData(model)
     pose_at_rest(model, data, objects)
     return model, data
 
 
-def _asset_from_row(row: dict) -> YcbAsset:
+def asset_from_row(row: dict) -> YcbAsset:
     """The box of an objects-table row, as a :class:`YcbAsset` with no collision parts."""
     half = np.array([row[f"box_half_{k}_m"] for k in "xyz"])
     return YcbAsset(

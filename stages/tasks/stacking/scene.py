@@ -75,18 +75,32 @@ def sample_scene(p: StackingParams, rng: np.random.Generator) -> StackScene:
     base_yaw = float(rng.uniform(-math.pi, math.pi))
     fractions = rng.uniform(*p.member_offset_fraction, size=(n - 1, 2))
     steps = rng.uniform(*p.member_yaw_rad, size=n - 1)
-    release_fraction = rng.uniform(*p.release_offset_fraction, size=2)
-    release_yaw, roll, pitch = rng.uniform(*p.release_yaw_rad), *rng.uniform(*p.release_tilt_rad, size=2)
-    clearance = rng.uniform(*p.release_clearance_m)
-    down, side = rng.uniform(*p.release_down_speed_m_s), rng.uniform(*p.release_side_speed_m_s)
-    heading = rng.uniform(-math.pi, math.pi)
+    release_fraction, release_yaw, roll, pitch, clearance, velocity = draw_release(p, rng)
     # Offsets are fractions of the supporting face, so one range suits every box size.
     supports = np.array([face_half(a, r) for a, r in zip(chosen[:n], rest_axes[:n])])
     offsets = np.concatenate([np.zeros((1, 2)), fractions * supports[:-1]])
     release = release_fraction * supports[-1]
     return StackScene(chosen, rest_axes, base_xy, base_yaw, offsets, np.concatenate([[0.0], steps]),
                       (float(release[0]), float(release[1])), float(release_yaw), float(roll), float(pitch),
-                      float(clearance), (side * math.cos(heading), side * math.sin(heading), -down))
+                      float(clearance), velocity)
+
+
+def draw_release(p: StackingParams, rng: np.random.Generator) -> tuple[np.ndarray, float, float, float, float,
+                                                                        tuple[float, float, float]]:
+    """The placed box's release perturbation, drawn in this order: the offset fractions (2),
+    the yaw, roll and pitch, the clearance, the down and side speeds, the side heading.
+
+    Returns ``(offset fractions of the top face's half extents (2,), yaw_rad, roll_rad,
+    pitch_rad, clearance_m, velocity_m_s (world frame))``; :func:`sample_scene` draws it
+    last, and a fresh attempt (the corrective actions) draws it alone.
+    """
+    release_fraction = rng.uniform(*p.release_offset_fraction, size=2)
+    release_yaw, roll, pitch = rng.uniform(*p.release_yaw_rad), *rng.uniform(*p.release_tilt_rad, size=2)
+    clearance = rng.uniform(*p.release_clearance_m)
+    down, side = rng.uniform(*p.release_down_speed_m_s), rng.uniform(*p.release_side_speed_m_s)
+    heading = rng.uniform(-math.pi, math.pi)
+    return (release_fraction, float(release_yaw), float(roll), float(pitch), float(clearance),
+            (side * math.cos(heading), side * math.sin(heading), -down))
 
 
 def nominal_stack(scene: StackScene) -> tuple[np.ndarray, np.ndarray]:

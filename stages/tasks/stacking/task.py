@@ -58,17 +58,27 @@ from schemas.stacking import (
 from stages.tasks.base import TASKS, EpisodeResult, SceneBox, Task
 from stages.tasks.physics import PhysicsParams, body_contacts, rows_before_release, settle
 from stages.tasks.stacking.features import stacking_features
-from stages.tasks.stacking.geometry import body_pose, box_rotation, half_height, quat_matrix, rot_z
+from stages.tasks.stacking.geometry import (
+    FACES,
+    body_pose,
+    face_half,
+    half_height,
+    quat_matrix,
+    release_pose,
+    rest_axis_of,
+)
 from stages.tasks.stacking.models import (
     PLACED_RGBA,
     STACK_RGBA,
     CompiledScene,
     asset_folder,
+    asset_from_row,
     compiled_scene,
     final_scene,
+    final_spec,
     stacking_assets,
 )
-from stages.tasks.stacking.scene import StackingParams, StackScene, nominal_stack, sample_scene
+from stages.tasks.stacking.scene import StackingParams, StackScene, draw_release, nominal_stack, sample_scene
 from stages.tasks.ycb import assets_base
 
 PARK_Z_M = 1000.0  # the placed box falls freely from here while the stack settles: it never gets near
@@ -148,13 +158,9 @@ def _settle_stack(sim: CompiledScene, scene: StackScene, p: StackingParams, phys
 def _release(sim: CompiledScene, scene: StackScene, run: _Run) -> None:
     """Put the placed box at its release pose and velocity above the settled stack."""
     n = scene.n_stack
-    asset, top_yaw = scene.assets[n], scene.yaws()[n - 1]
-    rotation = box_rotation(top_yaw + scene.release_yaw_rad, scene.rest_axes[n], scene.release_roll_rad,
-                            scene.release_pitch_rad)
-    centre = sim.data.xipos[sim.body_ids[n - 1]].copy()
-    centre[:2] += rot_z(top_yaw)[:2, :2] @ np.asarray(scene.release_offset_m)
-    centre[2] = run.stack_top_m + half_height(rotation, asset.box_half_extents_m) + scene.release_clearance_m
-    run.release = body_pose(asset, centre, rotation)
+    run.release = release_pose(scene.assets[n], scene.rest_axes[n], sim.data.xipos[sim.body_ids[n - 1]],
+                               scene.yaws()[n - 1], run.stack_top_m, scene.release_offset_m, scene.release_yaw_rad,
+                               scene.release_roll_rad, scene.release_pitch_rad, scene.release_clearance_m)
     sim.set_pose(n, run.release)
     sim.data.qvel[sim.qvel_adr[n] : sim.qvel_adr[n] + 6] = (*scene.release_velocity_m_s, 0.0, 0.0, 0.0)
     mujoco.mj_forward(sim.model, sim.data)
@@ -201,17 +207,26 @@ def simulate_stacking_episode(p: StackingParams, physics: PhysicsParams, episode
 
 
 def _touches(sim: CompiledScene) -> tuple[np.ndarray, list[set[int]]]:
-    """Per object: touches the ground, and the set of other objects it touches (current state)."""
-    objects = sim.object_of_geom
-    count = len(sim.body_ids)
+    """:func:`touches` of a compiled scene (its only geom besides the boxes is the ground)."""
+    return touches(sim.model, sim.data, sim.object_of_geom, len(sim.body_ids))
+
+
+def touches(model: mujoco.MjModel, data: mujoco.MjData, object_of_geom: np.ndarray,
+            count: int) -> tuple[np.ndarray, list[set[int]]]:
+    """Per object: touches the ground, and the set of other objects it touches (current state).
+
+    ``object_of_geom``: the object index of every geom, -1 for the ground, -2 for any other
+    geom (not counted: the corrective actions' pusher).
+    """
+    objects = object_of_geom
     ground = np.zeros(count, dtype=bool)
     others: list[set[int]] = [set() for _ in range(count)]
-    for g1, g2 in body_contacts(sim.model, sim.data):
+    for g1, g2 in body_contacts(model, data):
         a, b = objects[g1], objects[g2]
         if a >= 0 and b >= 0:
             others[a].add(int(b))
             others[b].add(int(a))
-        elif max(a, b) >= 0:
+        elif max(a, b) >= 0 and min(a, b) == -1:
             ground[max(a, b)] = True
     return ground, others
 
@@ -308,6 +323,65 @@ def release_point(episode: dict, objects: list[dict]) -> tuple[float, float, flo
     return (box["initial_com_x_m"], box["initial_com_y_m"], box["initial_com_z_m"])
 
 
+def rest_rows(model: mujoco.MjModel, data: mujoco.MjData, objects: list[dict]) -> list[dict]:
+    """The object rows of a :func:`final_scene` model as it now is (``final_*`` poses and
+    centres of mass, speeds, ground, object and support contacts, tabulated as an episode's
+    end is; the other columns kept)."""
+    mujoco.mj_forward(model, data)  # contacts and centres of the current state
+    bodies = [model.body(f"o{i}").id for i in range(len(objects))]
+    ground_geom = model.geom("ground").id
+    object_of_geom = np.array([bodies.index(b) if b in bodies else (-1 if g == ground_geom else -2)
+                               for g, b in enumerate(model.geom_bodyid)], dtype=int)
+    ground, others = touches(model, data, object_of_geom, len(objects))
+    rows = []
+    for i, (row, body) in enumerate(zip(objects, bodies)):
+        joint = model.body_jntadr[body]
+        a, v = model.jnt_qposadr[joint], model.jnt_dofadr[joint]
+        rows.append({
+            **row, **_pose_dict("final", data.qpos[a : a + 7], data.xipos[body]),
+            "final_speed_m_s": float(np.linalg.norm(data.qvel[v : v + 3])),
+            "final_angular_speed_rad_s": float(np.linalg.norm(data.qvel[v + 3 : v + 6])),
+            "ground_contact": bool(ground[i]), "object_contacts": len(others[i]),
+            "support_contact": bool(i > 0 and (i - 1) in others[i]),
+        })
+    return rows
+
+
+def release_again(model: mujoco.MjModel, data: mujoco.MjData, objects: list[dict], judged: int, p: StackingParams,
+                  rng: np.random.Generator) -> tuple[dict[str, float], float]:
+    """Release the placed box (object ``judged``, the last) afresh above the stack as it now is.
+
+    The task's own release perturbation (:func:`stages.tasks.stacking.scene.draw_release`,
+    after the face it is held by, ``~ face_weights``): an offset from the top member's
+    current centre in its nominal yaw axes, a yaw relative to that yaw, a tilt, a gap
+    above the stack's current highest corner, a release velocity. Sets the box's pose and
+    velocity in ``data`` (world frame); returns what was drawn (name with unit -> value)
+    and the time the box needs to fall through its gap (s).
+    """
+    if objects[judged]["role"] != "placed" or judged == 0:
+        raise ValueError(f"object {judged} is not the placed box of a stack")
+    n, asset, top = judged, asset_from_row(objects[judged]), objects[judged - 1]
+    weights = np.asarray(p.face_weights) / sum(p.face_weights)
+    rest_axis = rest_axis_of(asset, FACES[int(rng.choice(3, p=weights))])
+    fraction, yaw, roll, pitch, clearance, velocity = draw_release(p, rng)
+    mujoco.mj_forward(model, data)
+    stack_top = max(float(data.geom_xpos[g][2]) + half_height(data.geom_xmat[g].reshape(3, 3), model.geom_size[g])
+                    for g in (model.geom(f"o{i}/box").id for i in range(n)))
+    offset = fraction * face_half(asset_from_row(top), int(top["rest_axis"]))
+    pose = release_pose(asset, rest_axis, data.xipos[model.body(f"o{n - 1}").id], float(top["yaw_rad"]), stack_top,
+                        offset, yaw, roll, pitch, clearance)
+    joint = model.body_jntadr[model.body(f"o{n}").id]
+    a, v = model.jnt_qposadr[joint], model.jnt_dofadr[joint]
+    data.qpos[a : a + 7] = pose
+    data.qvel[v : v + 6] = (*velocity, 0.0, 0.0, 0.0)
+    mujoco.mj_forward(model, data)
+    sampled = {"rest_axis": float(rest_axis), "offset_u_m": float(offset[0]), "offset_v_m": float(offset[1]),
+               "yaw_rad": yaw, "roll_rad": roll, "pitch_rad": pitch, "clearance_m": clearance,
+               "release_vx_m_s": float(velocity[0]), "release_vy_m_s": float(velocity[1]),
+               "release_vz_m_s": float(velocity[2]), "stack_top_m": stack_top}
+    return sampled, math.sqrt(2.0 * max(clearance, 1e-3) / GRAVITY_M_S2)
+
+
 TASKS.add("stacking", Task(
     name="stacking", params_model=StackingParams, episode_schema=STACK_EPISODES_V1, object_schema=STACK_OBJECTS_V1,
     trajectory_profile=STACK_TRAJECTORY_V1, features_schema=STACK_FEATURES_V1,
@@ -318,4 +392,5 @@ TASKS.add("stacking", Task(
     # The camera also sees the settled stack before the placement (the placed box not yet there).
     scene_before_release=functools.partial(rows_before_release, prefix="initial", released_role="placed"),
     release_point=release_point,
+    final_spec=final_spec, rest_rows=rest_rows, release_again=release_again,
 ))
