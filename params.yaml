@@ -45,7 +45,7 @@ actions:                     # corrective-action primitives tried on each mode's
   candidates:                # task -> the primitives it tries
     cuboid_placement: [no_action, push_towards_centre, regrasp_and_place]
     cuboid_placement_single: [no_action, push_towards_centre, regrasp_and_place]
-    clutter_placement: [no_action, push_towards_centre, regrasp_and_place]
+    clutter_placement: [no_action, push_towards_centre, regrasp_and_place, press_down]
     stacking: [no_action, regrasp_and_place, clear_and_restart]   # no push: a box beside a stack cannot be pushed up onto it
   primitives:                # cost_s: a nominal effort figure (planning and motion time, s), not a measurement
     no_action:
@@ -65,6 +65,15 @@ actions:                     # corrective-action primitives tried on each mode's
       aim_noise_m: 0.05      # sd of the release point about the centre, per axis (stacking: the task's own release)
     clear_and_restart:       # the scene rebuilt as before the release, the object released afresh (stacking)
       cost_s: 60.0
+    press_down:              # a mocap pad presses the object's highest point down and inwards, under the rim (m, s, rad)
+      cost_s: 4.0
+      speed_m_s: 0.1
+      inward_angle_rad: 0.3  # press direction from vertical, towards the centre
+      below_rim_m: 0.02      # the raised end pressed to this depth under the rim
+      approach_gap_m: 0.02
+      direction_noise_rad: 0.1
+      depth_noise_m: 0.02
+      contact_noise_m: 0.02  # sd of the contact point along x and y
 
 tasks:
   cuboid_placement:          # SPEC A1 / thesis sec. 4.2

@@ -25,10 +25,7 @@ import numpy as np
 from pydantic import Field
 
 from stages.actions.base import PRIMITIVES, ActionOutcome, ActionParams, ActionScene, Primitive
-from stages.actions.scene import PUSHER_HALF_SIZE_M, PUSHER_HIDDEN_M, body_corners
-
-_INSTABILITY = tuple(int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
-                                      mujoco.mjtWarning.mjWARN_BADQACC))
+from stages.actions.scene import PUSHER_HALF_SIZE_M, body_corners, drive_pusher
 
 
 class PushParams(ActionParams):
@@ -51,8 +48,8 @@ def push_towards_centre(scene: ActionScene, params: PushParams, rng: np.random.G
 
     Draws, in this order: direction noise, distance noise, lateral and height offsets.
     """
-    model, data, pusher = scene.model, scene.data, scene.pusher
-    if pusher is None:
+    model, data = scene.model, scene.data
+    if scene.pusher is None:
         raise ValueError("push_towards_centre needs a scene with a pusher (action_scene(..., pusher=True))")
     centre = data.xipos[scene.judged_body].copy()
     to_centre = scene.container_centre_m - centre[:2]
@@ -68,21 +65,13 @@ def push_towards_centre(scene: ActionScene, params: PushParams, rng: np.random.G
     z = float(np.clip(top - params.contact_below_top_m + height, bottom + PUSHER_HALF_SIZE_M[2], top))
     start = centre[:2] - along * (back + PUSHER_HALF_SIZE_M[0] + params.approach_gap_m) + across * lateral
     travel = params.approach_gap_m + distance
-    step_m = params.speed_m_s * model.opt.timestep
-    steps = max(1, math.ceil(travel / step_m))
-    mujoco.mju_euler2Quat(data.mocap_quat[pusher], [0.0, 0.0, heading], "XYZ")
-    status = "ok"
-    for k in range(steps + 1):
-        data.mocap_pos[pusher] = (*(start + along * travel * k / steps), z)
-        mujoco.mj_step(model, data)
-        if any(data.warning.number[w] for w in _INSTABILITY):
-            status = "diverged"
-            break
-    data.mocap_pos[pusher] = PUSHER_HIDDEN_M
+    quat = np.empty(4)
+    mujoco.mju_euler2Quat(quat, [0.0, 0.0, heading], "XYZ")
+    status, travel_s = drive_pusher(scene, np.array([*start, z]), np.array([*along, 0.0]), travel, params.speed_m_s, quat)
     if status == "ok":
         status = scene.settle()
     return ActionOutcome(status, {"distance_m": distance, "heading_rad": heading, "lateral_m": lateral,
-                                  "contact_z_m": z, "travel_s": (steps + 1) * model.opt.timestep})
+                                  "contact_z_m": z, "travel_s": travel_s})
 
 
 PRIMITIVES.add("push_towards_centre", Primitive(

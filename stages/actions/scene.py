@@ -10,6 +10,7 @@ modelled), so it pushes wherever the objects are.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import mujoco
@@ -53,6 +54,35 @@ def action_scene(task: Task, task_params: Any, physics: PhysicsParams, episode: 
         pusher_id = None
     body_ids = [model.body(f"o{i}").id for i in range(len(objects))]
     return ActionScene(task, task_params, physics, model, data, episode, objects, judged, body_ids, pusher_id)
+
+
+_INSTABILITY = tuple(int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                                      mujoco.mjtWarning.mjWARN_BADQACC))
+
+
+def drive_pusher(scene: ActionScene, start: np.ndarray, direction: np.ndarray, travel_m: float, speed_m_s: float,
+                 quat_wxyz: np.ndarray) -> tuple[str, float]:
+    """Drive the pusher from ``start`` along the unit ``direction`` (world frame) for ``travel_m``
+    at ``speed_m_s``, one simulation step per position, then hide it again.
+
+    ``quat_wxyz`` is the pad's orientation throughout. Returns the status (``ok``, or
+    ``diverged`` where MuJoCo flagged a bad state) and the time the motion took (s). The
+    caller settles the scene afterwards.
+    """
+    model, data, pusher = scene.model, scene.data, scene.pusher
+    if pusher is None:
+        raise ValueError("the scene has no pusher (action_scene(..., pusher=True))")
+    steps = max(1, math.ceil(travel_m / (speed_m_s * model.opt.timestep)))
+    data.mocap_quat[pusher] = quat_wxyz
+    status = "ok"
+    for k in range(steps + 1):
+        data.mocap_pos[pusher] = start + direction * travel_m * k / steps
+        mujoco.mj_step(model, data)
+        if any(data.warning.number[w] for w in _INSTABILITY):
+            status = "diverged"
+            break
+    data.mocap_pos[pusher] = PUSHER_HIDDEN_M
+    return status, (steps + 1) * model.opt.timestep
 
 
 def body_corners(model: mujoco.MjModel, data: mujoco.MjData, body: int) -> np.ndarray:

@@ -39,7 +39,7 @@ class LabelsParams(Section):
 
 ALL_PRIMITIVES = ("no_action", "push_towards_centre", "regrasp_and_place")
 DEFAULT_CANDIDATES = {"cuboid_placement": ALL_PRIMITIVES, "cuboid_placement_single": ALL_PRIMITIVES,
-                      "clutter_placement": ALL_PRIMITIVES,
+                      "clutter_placement": (*ALL_PRIMITIVES, "press_down"),
                       "stacking": ("no_action", "regrasp_and_place", "clear_and_restart")}
 
 

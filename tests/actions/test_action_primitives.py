@@ -149,6 +149,28 @@ def test_a_push_of_zero_distance_is_no_action():
 
 
 @pytest.mark.sim
+def test_press_down_lowers_the_raised_end_of_a_cuboid_propped_on_a_wall():
+    episode, objects = _scene(*PROPPED)
+    press = _trial(CUBOID, episode, objects, "press_down", 0, direction_noise_rad=0.0, depth_noise_m=0.0,
+                   contact_noise_m=0.0)
+    assert press.status == "ok" and press.success and press.features["max_vertex_z_above_rim_m"] < 0.0
+    rim = episode["container_floor_z_m"] + episode["container_height_m"]
+    assert press.sampled["depth_m"] == pytest.approx(press.sampled["contact_z_m"] - rim + 0.02)
+
+
+@pytest.mark.sim
+def test_a_press_of_zero_depth_is_no_action():
+    episode, objects = _scene(*PROPPED)
+    zero = _trial(CUBOID, episode, objects, "press_down", 3, below_rim_m=-1.0, depth_noise_m=0.0)
+    still = _trial(CUBOID, episode, objects, "no_action", 3)
+    assert zero.sampled["depth_m"] == 0.0 and zero.success == still.success is False
+    # The pad's approach ends touching the top corner, and the contacts creep meanwhile.
+    for key, tolerance in (("rel_x", 1e-3), ("rel_y", 1e-3), ("rel_z", 1e-3), ("tilt_deg", 0.5),
+                           ("container_contacts", 0), ("ground_contact", 0)):
+        assert zero.features[key] == pytest.approx(still.features[key], abs=tolerance), key
+
+
+@pytest.mark.sim
 def test_regrasp_and_place_releases_the_object_above_the_container_and_leaves_the_others():
     container = Container(0.0, 0.0, 0.0, 0.5, 0.5, 0.25, 0.02)
     result = simulate_scene(CuboidScene(container, np.ones(3), np.array([[0.12, 0.1, 0.1], [0.1, 0.1, 0.1]]),
