@@ -8,6 +8,7 @@ import dataclasses
 import math
 
 import numpy as np
+import pyarrow as pa
 import pytest
 
 from pipeline.errors import ConfigError
@@ -59,18 +60,27 @@ def test_every_listed_primitive_keeps_the_primitive_contract(task_name, name):
     task = TASKS.get(task_name)
     primitive = PRIMITIVES.get(name)
     assert primitive.params_model().cost_s >= 0.0
-    assert all(key in type(task.default_params()).model_fields for key in primitive.needs)
+    assert primitive.missing(task) == []
     episode, rows = next(_episodes(task_name))
-    first, again = _trial(task, episode, rows, name, 7), _trial(task, episode, rows, name, 7)
+    judged = _judged(task, episode, rows)
+    first, again = (_trial(task, episode, rows, name, 7, judged=judged) for _ in range(2))
     assert first.status in STATUSES
     assert all(math.isfinite(v) for v in first.sampled.values())
     assert (first.status, first.success, first.sampled, first.objects) == (again.status, again.success, again.sampled, again.objects)
     if first.status == "ok":
-        assert first.features == judge(task, episode, first.objects, 0, TOLERANCE_M)
+        assert first.features == judge(task, episode, first.objects, judged, TOLERANCE_M)
         assert [o["object"] for o in first.objects] == [o["object"] for o in rows]
         kept = [c for c in rows[0] if not c.startswith(("final_", "supported_by_")) and not c.endswith("_contacts")
-                and c != "ground_contact"]
+                and c not in ("ground_contact", "support_contact")]
         assert [[o[c] for c in kept] for o in first.objects] == [[r[c] for c in kept] for r in rows]  # NaN is NaN in lists
+
+
+def _judged(task, episode: dict, rows: list[dict]) -> int:
+    """Index of the first object the task's features judge (stacking: the placed box, the last)."""
+    episodes = pa.Table.from_pylist([episode]).select(task.episode_schema.column_names()).cast(task.episode_schema.arrow())
+    table = pa.Table.from_pylist(rows).select(task.object_schema.column_names()).cast(task.object_schema.arrow())
+    judged = task.extract_features(episodes, table, TOLERANCE_M).column("object")[0].as_py()
+    return [r["object"] for r in rows].index(judged)
 
 
 def _episodes(task_name: str, n: int = 2):
@@ -134,6 +144,28 @@ def test_a_push_of_zero_distance_is_no_action():
     assert zero.sampled["distance_m"] == 0.0 and zero.success == still.success is False
     # The pad's approach lets simulated time pass, over which the soft contacts creep a little.
     for key, tolerance in (("rel_x", 1e-3), ("rel_y", 1e-3), ("rel_z", 1e-3), ("tilt_deg", 0.1),
+                           ("container_contacts", 0), ("ground_contact", 0)):
+        assert zero.features[key] == pytest.approx(still.features[key], abs=tolerance), key
+
+
+@pytest.mark.sim
+def test_press_down_lowers_the_raised_end_of_a_cuboid_propped_on_a_wall():
+    episode, objects = _scene(*PROPPED)
+    press = _trial(CUBOID, episode, objects, "press_down", 0, direction_noise_rad=0.0, depth_noise_m=0.0,
+                   contact_noise_m=0.0)
+    assert press.status == "ok" and press.success and press.features["max_vertex_z_above_rim_m"] < 0.0
+    rim = episode["container_floor_z_m"] + episode["container_height_m"]
+    assert press.sampled["depth_m"] == pytest.approx(press.sampled["contact_z_m"] - rim + 0.02)
+
+
+@pytest.mark.sim
+def test_a_press_of_zero_depth_is_no_action():
+    episode, objects = _scene(*PROPPED)
+    zero = _trial(CUBOID, episode, objects, "press_down", 3, below_rim_m=-1.0, depth_noise_m=0.0)
+    still = _trial(CUBOID, episode, objects, "no_action", 3)
+    assert zero.sampled["depth_m"] == 0.0 and zero.success == still.success is False
+    # The pad's approach ends touching the top corner, and the contacts creep meanwhile.
+    for key, tolerance in (("rel_x", 1e-3), ("rel_y", 1e-3), ("rel_z", 1e-3), ("tilt_deg", 0.5),
                            ("container_contacts", 0), ("ground_contact", 0)):
         assert zero.features[key] == pytest.approx(still.features[key], abs=tolerance), key
 
