@@ -111,7 +111,9 @@ stages:
         - stages/__init__.py
         - stages/actions/__init__.py
         - stages/actions/base.py
+        - stages/actions/clear_and_restart.py
         - stages/actions/no_action.py
+        - stages/actions/press_down.py
         - stages/actions/push_towards_centre.py
         - stages/actions/regrasp_and_place.py
         - stages/actions/scene.py
