@@ -144,12 +144,14 @@ def test_label_rejects_an_unknown_or_untried_primitive(project, outcome, capsys)
     before = project.labels.read_text()
     assert outcome("label", TASK, MODES[0], "shove", "--primitive", "push_towards_centr", "--root", project.root) == 2
     err = capsys.readouterr().err.replace("\n", "")
-    assert "Did you mean 'push_towards_centre'" in err and "Known primitives: no_action" in err and MODES[0] in err
+    assert "Did you mean 'push_towards_centre'" in err and "Known primitives: clear_and_restart, no_action" in err
+    assert MODES[0] in err
     stacking = TaskPaths(project.root, "stacking")
     stacking.modes_dir.mkdir(parents=True)
     (stacking.modes_dir / "modes.json").write_text((project.modes_dir / "modes.json").read_text())
-    assert outcome("label", "stacking", MODES[0], "again", "--primitive", "no_action", "--root", project.root) == 2
-    assert "actions.candidates.stacking in params.yaml lists: none" in capsys.readouterr().err.replace("\n", "")
+    # A push is no candidate of stacking (its container is a virtual workspace: docs/actions.md).
+    assert outcome("label", "stacking", MODES[0], "push", "--primitive", "push_towards_centre", "--root", project.root) == 2
+    assert "actions.candidates.stacking in params.yaml lists: no_action" in capsys.readouterr().err.replace("\n", "")
     assert project.labels.read_text() == before and not stacking.labels.exists()
 
 
