@@ -141,11 +141,18 @@ def test_a_push_of_zero_distance_is_no_action():
     episode, objects = _scene(*PROPPED)
     zero = _trial(CUBOID, episode, objects, "push_towards_centre", 3, distance_fraction=0.0, distance_noise_m=0.0)
     still = _trial(CUBOID, episode, objects, "no_action", 3)
-    assert zero.sampled["distance_m"] == 0.0 and zero.success == still.success is False
+    assert zero.sampled["distance_m"] == 0.0
     # The pad's approach lets simulated time pass, over which the soft contacts creep a little.
-    for key, tolerance in (("rel_x", 1e-3), ("rel_y", 1e-3), ("rel_z", 1e-3), ("tilt_deg", 0.1),
+    _assert_same_outcome(zero, still, tilt_deg=0.1)
+
+
+def _assert_same_outcome(trial, reference, tilt_deg: float) -> None:
+    """``trial`` left the object where ``reference`` did: both failures, the same pose within
+    1 mm and ``tilt_deg``, the same contacts."""
+    assert trial.success == reference.success is False
+    for key, tolerance in (("rel_x", 1e-3), ("rel_y", 1e-3), ("rel_z", 1e-3), ("tilt_deg", tilt_deg),
                            ("container_contacts", 0), ("ground_contact", 0)):
-        assert zero.features[key] == pytest.approx(still.features[key], abs=tolerance), key
+        assert trial.features[key] == pytest.approx(reference.features[key], abs=tolerance), key
 
 
 @pytest.mark.sim
@@ -163,11 +170,9 @@ def test_a_press_of_zero_depth_is_no_action():
     episode, objects = _scene(*PROPPED)
     zero = _trial(CUBOID, episode, objects, "press_down", 3, below_rim_m=-1.0, depth_noise_m=0.0)
     still = _trial(CUBOID, episode, objects, "no_action", 3)
-    assert zero.sampled["depth_m"] == 0.0 and zero.success == still.success is False
+    assert zero.sampled["depth_m"] == 0.0
     # The pad's approach ends touching the top corner, and the contacts creep meanwhile.
-    for key, tolerance in (("rel_x", 1e-3), ("rel_y", 1e-3), ("rel_z", 1e-3), ("tilt_deg", 0.5),
-                           ("container_contacts", 0), ("ground_contact", 0)):
-        assert zero.features[key] == pytest.approx(still.features[key], abs=tolerance), key
+    _assert_same_outcome(zero, still, tilt_deg=0.5)
 
 
 @pytest.mark.sim
