@@ -414,6 +414,19 @@ stiction:                    # SPEC B: extraction vector of every pile object, c
     tolerance: 0.01          # final force bracket, relative
     max_factor: 4.0          # forces tried: start (the bound) / 64 .. start * 4
     min_factor: 0.015625
+  wrist:                     # the pull again through a wrist sensor, read with appendix A (stages/tasks/piles/wrist.py)
+    rate_hz: 250.0           # sensor sampling and control rate (thesis A.2)
+    alpha: 0.01              # exponential smoothing factor at that rate (thesis A.2)
+    offset_m: 0.15           # sensor origin from the object's COM along the pull
+    ee_mass_kg: 1.0          # end effector distal to the sensor
+    ee_com_m: 0.05           # its COM from the sensor towards the object
+    force_noise_n: 0.2       # white noise std per sample
+    torque_noise_nm: 0.01
+    force_bias_n: 2.0        # bias per axis, uniform within +-this, one draw per pull
+    torque_bias_nm: 0.1
+    tare_s: 0.2              # no-pull window the tare averages
+    ramp_s: 10.0             # the pull ramps from 0 to ramp_factor x the pull test's force over this
+    ramp_factor: 2.0
 
 pile_perception:             # SPEC B: the same labels from a noisy depth image, as a robot would
   seed: 0                    # camera pose and sensor noise from SeedSequence(seed, "<task>.perception", e)

@@ -19,6 +19,11 @@ quantity does not exist the ``status`` says why and the documented stand-in is u
 - ``unstable`` / ``diverged``: the object moved with no force / the simulation blew up;
   ``true_force_n`` is 0 and the row counts in no bound statistic;
 - ``ok``: everything above went through.
+
+``measured_*``: the pull repeated as a robot would measure it, through a simulated wrist
+force/torque sensor and the appendix A pipeline (:mod:`stages.tasks.piles.wrist`); only
+for objects whose pull test moved them (``measured_status`` ``skipped`` and zeros
+otherwise). The ideal columns (``true_*``) are the pull test's applied force.
 """
 
 from __future__ import annotations
@@ -29,6 +34,8 @@ from schemas.table import Column, TableSchema
 
 _I64, _F64, _STR, _BOOL = pa.int64(), pa.float64(), pa.string(), pa.bool_()
 
+#: Outcomes of the wrist measurement (stages.tasks.piles.wrist).
+MEASURED_STATUSES = ("moved", "not_moved", "skipped")
 STATUSES = ("ok", "no_contacts", "cannot_rest", "unbounded", "not_moved", "unstable", "diverged")
 #: Pull outcomes that measured a force the bound can be checked against.
 CHECKED_PULLS = ("moved", "not_moved")
@@ -57,9 +64,9 @@ def _label_columns() -> tuple[Column, ...]:
     )
 
 
-STICTION_V1 = TableSchema(
+STICTION_V2 = TableSchema(
     name="piles.stiction",
-    version=1,
+    version=2,
     doc="One row per object of every ok pile: predicted extraction vector, grasp viability and the pull test.",
     columns=(
         Column("episode", _I64, "", "episode (pile) index"),
@@ -79,6 +86,13 @@ STICTION_V1 = TableSchema(
         Column("bound_held", _BOOL, "", "bound_n >= true_force_n (False when not_moved)"),
         Column("bound_ratio", _F64, "", "bound_n / true_force_n (0 where no force was measured)"),
         Column("nominal_held", _BOOL, "", "nominal_force_n >= true_force_n"),
+        Column("measured_status", _STR, "", " | ".join(MEASURED_STATUSES) + " (stages.tasks.piles.wrist)"),
+        Column("measured_force_n", _F64, "N",
+               "wrist sensor through appendix A: force along the extraction direction when the object moved"),
+        Column("measured_applied_n", _F64, "N", "the force the robot applied at that sample (ramp)"),
+        Column("measured_torque_nm", _F64, "N m", "magnitude of the measured torque about the end-effector origin there"),
+        Column("measured_error", _F64, "", "(measured_force_n - true_force_n) / true_force_n (0 when skipped)"),
+        Column("measured_bound_held", _BOOL, "", "bound_n >= measured_force_n (False unless measured_status moved)"),
     ),
 )
 

@@ -8,6 +8,7 @@ from pydantic import Field
 
 from pipeline.params import FloatRange, Section
 from stages.tasks.piles.pull import PullParams
+from stages.tasks.piles.wrist import WristParams
 
 
 class GpisParams(Section):
@@ -50,6 +51,7 @@ class StictionParams(Section):
     gpis: GpisParams = GpisParams()
     grasp: GraspParams = GraspParams()
     pull: PullParams = PullParams()
+    wrist: WristParams = WristParams()
 
 
 class PilePerceptionParams(Section):

@@ -43,7 +43,7 @@ from pipeline.params import params_hash
 from pipeline.provenance import Provenance, file_digest
 from pipeline.runner import Shard, episode_rng, make_shards, run_shards
 from pipeline.stage import StageContext
-from schemas.stiction import PERCEPTION_V1, STICTION_V1
+from schemas.stiction import PERCEPTION_V1, STICTION_V2
 from stages.piles.object_labels import label_problem
 from stages.piles.params import PilePerceptionParams, StictionParams
 from stages.piles.singulation import Candidate, estimate_all, singulate, world_points
@@ -157,7 +157,7 @@ def run(ctx: StageContext) -> dict[str, Any]:
     if not truth_path.exists():
         raise InputError(f"{truth_path}: not found; run 'outcome run {STICTION} --task {ctx.task}' first")
     truth: dict[int, dict[int, dict]] = {}
-    for row in read_parquet(truth_path, STICTION_V1).to_pylist():
+    for row in read_parquet(truth_path, STICTION_V2).to_pylist():
         truth.setdefault(row["episode"], {})[row["object"]] = row
     piles = ok_piles(episodes, objects)
     work = functools.partial(perceive_shard, piles=piles, truth=truth, physics=ctx.params.simulate.physics,

@@ -30,7 +30,7 @@ from pipeline.artefacts import read_parquet
 from pipeline.atomic import atomic_path
 from pipeline.errors import InputError
 from pipeline.stage import StageContext
-from schemas.stiction import CHECKED_PULLS, STICTION_V1
+from schemas.stiction import CHECKED_PULLS, STICTION_V2
 from stages.piles.params import StictionPlotsParams
 from stages.piles.stiction import ok_piles
 from stages.stiction.directions import fibonacci_sphere
@@ -158,7 +158,7 @@ def _write(path, writer) -> None:
 
 def run(ctx: StageContext) -> dict[str, Any]:
     params: StictionPlotsParams = ctx.params.stiction_plots
-    stiction = read_parquet(ctx.paths.stiction_table, STICTION_V1)
+    stiction = read_parquet(ctx.paths.stiction_table, STICTION_V2)
     episode, obj = _pick(stiction, params)
     row = next(r for r in stiction.to_pylist() if r["episode"] == episode and r["object"] == obj)
     manifold, cap = manifold_points(ctx, episode, obj, params)

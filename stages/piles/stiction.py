@@ -11,9 +11,12 @@ For every object of every ``ok`` pile of ``datasets/<task>/episodes/`` (task ``p
 3. the manifold moved to the top grasp (:func:`stages.piles.object_labels.top_grasp`) and
    intersected with the grasp
    limits: the viable set and the ``extractable`` flag;
-4. the ground truth: a pull test along the extraction vector (:mod:`stages.tasks.piles.pull`).
+4. the ground truth: a pull test along the extraction vector (:mod:`stages.tasks.piles.pull`);
+5. the same pull as a robot would measure it: through a simulated wrist force/torque
+   sensor read with the appendix A pipeline (:mod:`stages.tasks.piles.wrist`), for every
+   object the pull test moved.
 
-Writes ``datasets/<task>/stiction.parquet`` (:data:`schemas.stiction.STICTION_V1`). The
+Writes ``datasets/<task>/stiction.parquet`` (:data:`schemas.stiction.STICTION_V2`). The
 *bound* is ``extraction_force_n + bound_sigmas * std``: the thesis' Newtonian bound with
 its uncertainty. Randomness: pile ``e`` draws from
 ``episode_rng(stiction.seed, "<task>.stiction", e)`` only, objects in index order, so the
@@ -41,7 +44,7 @@ from pipeline.provenance import Provenance, file_digest
 from pipeline.runner import Shard, episode_rng, make_shards, run_shards
 from pipeline.stage import StageContext
 from schemas.piles import PILE_OBJECTS_V1
-from schemas.stiction import CHECKED_PULLS, STICTION_V1
+from schemas.stiction import CHECKED_PULLS, STICTION_V2
 from stages.piles.object_labels import label_problem, top_grasp
 from stages.piles.params import StictionParams
 from stages.stiction.directions import fibonacci_sphere
@@ -50,14 +53,15 @@ from stages.tasks import TASKS
 from stages.tasks.physics import PhysicsParams
 from stages.tasks.piles.contacts import graph_inputs
 from stages.tasks.piles.pull import PullTest
-from stages.tasks.piles.task import final_scene
+from stages.tasks.piles.task import final_scene, scene_xml
+from stages.tasks.piles.wrist import SKIPPED, WristPull
 
 STAGE = "stiction"
 
 
 def label_pile(episode: dict, objects: list[dict], physics: PhysicsParams, params: StictionParams,
                rng: np.random.Generator) -> list[dict[str, Any]]:
-    """Rows of :data:`STICTION_V1` for one pile at rest (``objects`` in index order)."""
+    """Rows of :data:`STICTION_V2` for one pile at rest (``objects`` in index order)."""
     model, data = final_scene(episode, objects, physics)
     n = len(objects)
     bodies, contacts, _ = graph_inputs(model, data, n, params.side_tolerance, params.near_contact_m)
@@ -80,7 +84,27 @@ def label_pile(episode: dict, objects: list[dict], physics: PhysicsParams, param
     pull = PullTest(model, data, params.pull)
     for i, row in enumerate(rows):
         _pull(row, pull, i)
+    # The wrist's noise and bias draw after every label, from one seed of the pile's stream.
+    wrist_seed = int(rng.integers(2**63))
+    wrist = WristPull(scene_xml(episode, objects, physics), pull.qpos0, params.wrist, params.pull.threshold_m)
+    for i, row in enumerate(rows):
+        _measure(row, wrist, i, np.random.default_rng((wrist_seed, i)))
     return rows
+
+
+def _measure(row: dict[str, Any], wrist: WristPull, index: int, rng: np.random.Generator) -> None:
+    """Repeat a moved pull through the wrist sensor (stages.tasks.piles.wrist); fills the ``measured_*`` columns."""
+    result = SKIPPED
+    if row["pull_status"] == "moved" and row["true_force_n"] > 0.0:
+        direction = np.array([row["extraction_x"], row["extraction_y"], row["extraction_z"]])
+        result = wrist.measure(index, direction, row["true_force_n"], rng)
+    moved = result.status == "moved"
+    row.update({
+        "measured_status": result.status, "measured_force_n": result.force_n, "measured_applied_n": result.applied_n,
+        "measured_torque_nm": result.torque_nm,
+        "measured_error": (result.force_n - row["true_force_n"]) / row["true_force_n"] if moved else 0.0,
+        "measured_bound_held": bool(moved and row["bound_n"] >= result.force_n),
+    })
 
 
 def _pull(row: dict[str, Any], pull: PullTest, index: int) -> None:
@@ -108,7 +132,7 @@ def label_shard(shard: Shard, piles: list[tuple[dict, list[dict]]], physics: Phy
         for episode, objects in piles[shard.start : shard.stop]:
             rng = episode_rng(params.seed, f"{task}.stiction", int(episode["episode"]))
             rows.extend(label_pile(episode, objects, physics, params, rng))
-    check_rows(rows, STICTION_V1.column_names())
+    check_rows(rows, STICTION_V2.column_names())
     return rows
 
 
@@ -156,7 +180,20 @@ def summarise(table: pa.Table) -> dict[str, Any]:
         "bound_held_share": round(sum(r["bound_held"] for r in checked) / max(len(checked), 1), 4),
         "median_bound_ratio": round(float(np.median(ratios)), 4) if ratios else 0.0,
         "extractable_share": round(sum(r["extractable"] for r in rows) / max(len(rows), 1), 4),
+        **_measured_summary(rows),
         **{f"status {s}": n for s, n in sorted(Counter(r["status"] for r in rows).items())},
+    }
+
+
+def _measured_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The wrist measurement against the ideal force: |measured - ideal| / ideal and the bound's share."""
+    moved = [r for r in rows if r["measured_status"] == "moved"]
+    errors = np.abs([r["measured_error"] for r in moved])
+    return {
+        "measured": len(moved),
+        "measured_error_median": round(float(np.median(errors)), 4) if moved else 0.0,
+        "measured_error_p95": round(float(np.percentile(errors, 95)), 4) if moved else 0.0,
+        "measured_bound_held_share": round(sum(r["measured_bound_held"] for r in moved) / max(len(moved), 1), 4),
     }
 
 
@@ -179,12 +216,12 @@ def run(ctx: StageContext) -> dict[str, Any]:
     with dask.config.set({"distributed.worker.profile.enabled": False}):
         for shard, rows in run_shards(work, shards, ctx.runner, f"stiction {ctx.task}", ctx.console):
             results[shard.index] = rows
-    table = pa.Table.from_pylist([r for i in sorted(results) for r in results[i]], schema=STICTION_V1.arrow())
+    table = pa.Table.from_pylist([r for i in sorted(results) for r in results[i]], schema=STICTION_V2.arrow())
     provenance = Provenance(
         schema="", schema_version=0, stage=STAGE,
         params_hash=params_hash(params.model_dump(mode="json", exclude={"shard_piles"}), physics),
         inputs={str(p.relative_to(ctx.root)): file_digest(p) for p in (paths.episodes_table, paths.objects_table)},
     )
-    out = write_parquet(ctx.paths.stiction_table, table, STICTION_V1, provenance)
+    out = write_parquet(ctx.paths.stiction_table, table, STICTION_V2, provenance)
     return {**summarise(table), "written to": str(out)}
 

@@ -11,7 +11,7 @@ import yaml
 
 from pipeline.artefacts import read_parquet, table_digest
 from pipeline.paths import TaskPaths
-from schemas.stiction import PERCEPTION_V1, STICTION_V1
+from schemas.stiction import PERCEPTION_V1, STICTION_V2
 from tests.conftest import REPO
 
 pytestmark = [pytest.mark.sim, pytest.mark.slow]
@@ -38,7 +38,7 @@ def test_stiction_tables_agree_across_workers_and_feed_perception_and_plots(tmp_
         assert outcome("run", "simulate", "--task", TASK, "--root", root, "--workers", "0") == 0
     assert outcome("run", "stiction", "--task", TASK, "--root", one, "--workers", "0") == 0
     assert outcome("run", "stiction", "--task", TASK, "--root", two, "--workers", "2") == 0  # a real LocalCluster
-    tables = [read_parquet(TaskPaths(root, TASK).stiction_table, STICTION_V1) for root in (one, two)]
+    tables = [read_parquet(TaskPaths(root, TASK).stiction_table, STICTION_V2) for root in (one, two)]
     assert table_digest(tables[0]) == table_digest(tables[1])
     table = tables[0]
     episodes = pq.read_table(TaskPaths(one, TASK).episodes_table).to_pylist()

@@ -11,7 +11,7 @@ import pytest
 from pipeline.errors import ConfigError, InputError
 from pipeline.params import validate
 from pipeline.runner import episode_rng
-from schemas.stiction import CHECKED_PULLS, STICTION_V1
+from schemas.stiction import CHECKED_PULLS, STICTION_V2
 from stages.piles.object_labels import StictionParams, label_problem
 from stages.piles.perception import PilePerceptionParams
 from stages.piles.stiction import label_pile, ok_piles, summarise
@@ -52,12 +52,24 @@ def test_the_bound_holds_against_the_pull_test_on_default_piles(default_piles) -
     assert len(checked) >= 15
     failed = [(r["episode"], r["object"], r["bound_n"], r["true_force_n"]) for r in checked if not r["bound_held"]]
     assert len(failed) <= 0.1 * len(checked), failed
-    summary = summarise(pa.Table.from_pylist(default_piles, schema=STICTION_V1.arrow()))
+    summary = summarise(pa.Table.from_pylist(default_piles, schema=STICTION_V2.arrow()))
     assert summary["bound_held_share"] >= 0.9 and summary["median_bound_ratio"] >= 1.0
     for r in default_piles:
         _no_nan(r)
         assert r["bound_held"] == (r["pull_status"] == "moved" and r["bound_n"] >= r["true_force_n"])
         assert abs(np.linalg.norm([r["extraction_x"], r["extraction_y"], r["extraction_z"]]) - 1) < 1e-9
+        assert (r["measured_status"] == "skipped") == (r["pull_status"] != "moved")
+        assert r["measured_bound_held"] == (r["measured_status"] == "moved" and r["bound_n"] >= r["measured_force_n"])
+
+
+def test_the_wrist_measures_the_pull_tests_force_on_default_piles(default_piles) -> None:
+    """Through the simulated wrist sensor and appendix A, the measured force stays near the ideal one."""
+    measured = [r for r in default_piles if r["measured_status"] == "moved"]
+    assert len(measured) >= 0.9 * sum(r["pull_status"] == "moved" for r in default_piles)
+    errors = [abs(r["measured_error"]) for r in measured]
+    assert float(np.median(errors)) < 0.1, errors
+    summary = summarise(pa.Table.from_pylist(default_piles, schema=STICTION_V2.arrow()))
+    assert summary["measured"] == len(measured) and summary["measured_bound_held_share"] >= 0.8
 
 
 def test_a_lone_object_is_labelled_near_coulombs_pull() -> None:

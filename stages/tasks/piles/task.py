@@ -194,6 +194,12 @@ def simulate_pile_episode(p: PilesParams, physics: PhysicsParams, episode: int, 
     return EpisodeResult(episode_row, rows, times, poses, scene)
 
 
+def scene_xml(episode: dict, objects: list[dict], physics: PhysicsParams) -> str:
+    """The MJCF that :func:`final_scene` compiles (for a model with instruments added)."""
+    shapes = [object_from_row(row) for row in objects]
+    return _model_xml(shapes, float(episode["ground_mu"]), physics, float(episode["rolling_friction_m"]), False)
+
+
 def final_scene(episode: dict, objects: list[dict], physics: PhysicsParams) -> tuple[mujoco.MjModel, mujoco.MjData]:
     """The pile at rest, rebuilt from its table rows (``piles.episodes`` / ``piles.objects``)."""
     shapes = [object_from_row(row) for row in objects]
