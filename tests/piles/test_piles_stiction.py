@@ -59,13 +59,15 @@ def test_the_bound_holds_against_the_pull_test_on_default_piles(default_piles) -
         assert r["bound_held"] == (r["pull_status"] == "moved" and r["bound_n"] >= r["true_force_n"])
         assert abs(np.linalg.norm([r["extraction_x"], r["extraction_y"], r["extraction_z"]]) - 1) < 1e-9
         assert (r["measured_status"] == "skipped") == (r["pull_status"] != "moved")
+        if r["measured_status"] in ("skipped", "unstable"):
+            assert r["measured_force_n"] == 0.0 and r["measured_error"] == 0.0
         assert r["measured_bound_held"] == (r["measured_status"] == "moved" and r["bound_n"] >= r["measured_force_n"])
 
 
 def test_the_wrist_measures_the_pull_tests_force_on_default_piles(default_piles) -> None:
     """Through the simulated wrist sensor and appendix A, the measured force stays near the ideal one."""
     measured = [r for r in default_piles if r["measured_status"] == "moved"]
-    assert len(measured) >= 0.9 * sum(r["pull_status"] == "moved" for r in default_piles)
+    assert len(measured) >= 0.8 * sum(r["pull_status"] == "moved" for r in default_piles)
     errors = [abs(r["measured_error"]) for r in measured]
     assert float(np.median(errors)) < 0.1, errors
     summary = summarise(pa.Table.from_pylist(default_piles, schema=STICTION_V2.arrow()))

@@ -24,7 +24,11 @@ effector in frame ``ft`` plus a bias (per axis, uniform within ``+-force_bias_n`
 A measurement: a window of ``tare_s`` with no pull (the reference), then the pull ramps
 linearly from 0 to ``ramp_factor * F`` over ``ramp_s``; the measured extraction force is
 the pipeline's force along the pull at the first sample whose centre-of-mass
-displacement exceeds the pull test's ``threshold_m``. The physics step becomes
+displacement exceeds the pull test's ``threshold_m``, the displacement counted from
+where the object would be with no robot at all (:meth:`WristPull.drift`: a pile rebuilt
+from its tables may creep over the seconds a measurement takes). An object that creeps by
+itself past the threshold within that time is ``unstable`` and not measured (the pull
+test's own rule, over the measurement's length instead of ``hold_s``). The physics step becomes
 ``1 / (rate_hz k)`` with the smallest whole ``k`` that is no longer than the pile's step,
 and the sensor is read every ``k`` steps.
 """
@@ -47,7 +51,7 @@ from stages.stiction.wrist.mass import GRAVITY_M_S2, ee_static_wrench, subtract_
 from stages.stiction.wrist.smoothing import smooth
 from stages.stiction.wrist.tare import tare, tare_reference
 
-WristStatus = Literal["moved", "not_moved", "skipped"]
+WristStatus = Literal["moved", "not_moved", "unstable", "skipped"]
 
 
 class WristParams(Section):
@@ -73,7 +77,9 @@ class WristResult:
 
     Attributes:
         status: ``moved`` (crossed the threshold within the ramp), ``not_moved`` (the
-            values are those at the ramp's end) or ``skipped`` (no measurement: zeros).
+            values are those at the ramp's end), ``unstable`` (with no robot at all the
+            object moves more than the threshold within the measurement's length: zeros)
+            or ``skipped`` (no measurement: zeros).
         force_n: the pipeline's force along the pull at the crossing.
         applied_n: the pull the robot applied at that sample.
         torque_nm: magnitude of the pipeline's torque about the end-effector origin there.
@@ -88,6 +94,7 @@ class WristResult:
 
 
 SKIPPED = WristResult("skipped", 0.0, 0.0, 0.0, 0)
+UNSTABLE = WristResult("unstable", 0.0, 0.0, 0.0, 0)
 
 
 def sensor_frame(com: np.ndarray, direction: np.ndarray, offset_m: float) -> np.ndarray:
@@ -133,11 +140,37 @@ class WristPull:
         self._rest = (rest, mujoco.MjData(rest))
         self._rest[1].qpos[:] = self.qpos
         mujoco.mj_forward(*self._rest)
+        self._k = max(1, math.ceil(1.0 / (params.rate_hz * rest.opt.timestep) - 1e-9))
+        self._samples = max(1, round(params.tare_s * params.rate_hz)) + max(1, round(params.ramp_s * params.rate_hz))
+        self._drift: np.ndarray | None = None
+
+    def drift(self) -> np.ndarray:
+        """Every body's COM (samples, nbody, 3; m) over a measurement's length with no robot at all.
+
+        A pile rebuilt from its tables may creep over seconds (soft contacts, rolling
+        shapes) though it rests over the pull test's ``hold_s``; a measurement counts the
+        displacement from this trace, so an object's own creep does not read as moving.
+        One run serves every object of the pile, so it runs once and is kept.
+        """
+        if self._drift is None:
+            model = mujoco.MjModel.from_xml_string(self.xml)
+            model.opt.timestep = 1.0 / (self.params.rate_hz * self._k)
+            data = mujoco.MjData(model)
+            data.qpos[:] = self.qpos
+            mujoco.mj_forward(model, data)
+            trace = np.empty((self._samples, model.nbody, 3))
+            for s in range(self._samples):
+                for _ in range(self._k):
+                    mujoco.mj_step(model, data)
+                trace[s] = data.xipos
+            self.steps += self._samples * self._k
+            self._drift = trace
+        return self._drift
 
     def _instrumented(self, index: int, g_ft_world: np.ndarray) -> tuple[mujoco.MjModel, mujoco.MjData, int]:
         p = self.params
         spec = mujoco.MjSpec.from_string(self.xml)
-        k = max(1, math.ceil(1.0 / (p.rate_hz * spec.option.timestep) - 1e-9))
+        k = self._k
         spec.option.timestep = 1.0 / (p.rate_hz * k)
         rest, rest_data = self._rest
         body = rest.body(f"o{index}").id
@@ -186,7 +219,9 @@ class WristPull:
         n_tare = max(1, round(p.tare_s * p.rate_hz))
         n_ramp = max(1, round(p.ramp_s * p.rate_hz))
         top = p.ramp_factor * force_n
-        start, threshold2 = data.xipos[body].copy(), self.threshold_m ** 2
+        drift, threshold2 = self.drift()[:, rest.body(f"o{index}").id], self.threshold_m ** 2
+        if float(np.max(np.linalg.norm(drift - rest_data.xipos[rest.body(f"o{index}").id], axis=1))) > self.threshold_m:
+            return UNSTABLE
         readings, applied, crossed = [], [], None
         for s in range(n_tare + n_ramp):
             pull = top * max(0, s - n_tare + 1) / n_ramp
@@ -198,7 +233,7 @@ class WristPull:
             # MuJoCo reads the force on the wrist from its parent; the robot's reading is its opposite.
             readings.append(-np.asarray(data.sensordata[:6]))
             applied.append(pull)
-            delta = data.xipos[body] - start
+            delta = data.xipos[body] - drift[s]
             moved2 = float(delta @ delta)
             if not math.isfinite(moved2) or not np.all(np.isfinite(data.sensordata)):
                 return SKIPPED
