@@ -14,7 +14,7 @@ from stages.stiction.wrench import make_transform
 from stages.stiction.wrist.mass import ee_static_wrench
 from stages.tasks.physics import PhysicsParams
 from stages.tasks.piles.task import scene_xml
-from stages.tasks.piles.wrist import WristParams, WristPull, pipeline, sensor_frame
+from stages.tasks.piles.wrist import WristParams, WristPull, measured_wrenches, sensor_frame
 from tests.tasks.test_piles_contacts import box
 
 pytestmark = pytest.mark.sim
@@ -71,7 +71,7 @@ def test_the_pipeline_removes_weight_bias_and_lag() -> None:
     bias = np.array([1.5, -2.0, 0.5, 0.1, 0.05, -0.2])
     pull = np.zeros((600, 6))
     pull[100:, 2] = 30.0  # 30 N along u at the sensor origin, on the line through the COM
-    out = pipeline(pull + static + bias, 50, params, g_ft)
+    out = measured_wrenches(pull + static + bias, 50, params, g_ft)
     assert np.allclose(out[:100], 0.0, atol=1e-9)
     expected = 30.0 * (1.0 - (1.0 - params.alpha) ** np.arange(1, 501))  # the recurrence's step response
     assert np.allclose(out[100:, 2], expected) and np.allclose(out[:, 3:], 0.0, atol=1e-9)

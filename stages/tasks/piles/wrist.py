@@ -3,7 +3,7 @@
 After the pull test (:mod:`stages.tasks.piles.pull`) has bracketed an object's extraction
 force ``F`` with an ideal force at its centre of mass, :class:`WristPull` pulls it again
 the way a robot would: through a gripper and a wrist sensor, reading the force with the
-appendix A pipeline (:func:`pipeline`, on :mod:`stages.stiction.wrist`).
+appendix A pipeline (:func:`measured_wrenches`, on :mod:`stages.stiction.wrist`).
 
 The instruments (added to the pile's model, no geoms, so no contact changes):
 
@@ -106,7 +106,7 @@ def sensor_frame(com: np.ndarray, direction: np.ndarray, offset_m: float) -> np.
     return make_transform(np.column_stack([x, np.cross(u, x), u]), np.asarray(com) + offset_m * u)
 
 
-def pipeline(readings_ft: np.ndarray, tare_samples: int, params: WristParams, g_ft_world: np.ndarray) -> np.ndarray:
+def measured_wrenches(readings_ft: np.ndarray, tare_samples: int, params: WristParams, g_ft_world: np.ndarray) -> np.ndarray:
     """Appendix A on a trace of raw readings (N, 6), frame ``ft``: the wrenches (N, 6) at the end effector.
 
     Static end-effector mass subtraction (A.18), the tare against the mean of the first
@@ -182,7 +182,7 @@ class WristPull:
         ee.explicitinertial = True
         ee.mass = max(p.ee_mass_kg, 1e-9)
         ee.ipos = [0.0, 0.0, -p.ee_com_m]
-        ee.inertia = [max(1e-3 * p.ee_mass_kg, 1e-9)] * 3
+        ee.inertia = [max(1e-3 * p.ee_mass_kg, 1e-9)] * 3  # a compact gripper: (1e-3 m^2) x its mass
         wrist = ee.add_body(name="wrist")
         wrist.add_site(name="ft")
         for kind in (mujoco.mjtSensor.mjSENS_FORCE, mujoco.mjtSensor.mjSENS_TORQUE):
@@ -243,7 +243,7 @@ class WristPull:
         raw = np.asarray(readings)
         noise = np.concatenate([rng.normal(0.0, p.force_noise_n, (len(raw), 3)),
                                 rng.normal(0.0, p.torque_noise_nm, (len(raw), 3))], axis=1)
-        w_ee = pipeline(raw + bias + noise, n_tare, p, g_ft)
+        w_ee = measured_wrenches(raw + bias + noise, n_tare, p, g_ft)
         at = len(raw) - 1
         status: WristStatus = "moved" if crossed is not None else "not_moved"
         return WristResult(status, float(w_ee[at, 2]), float(applied[at]), float(np.linalg.norm(w_ee[at, 3:])),
