@@ -576,6 +576,7 @@ stages:
       - stages/piles/object_labels.py
       - stages/piles/params.py
       - stages/piles/stiction.py
+      - stages/piles/unpack_params.py
       - stages/stiction
       - stages/tasks
     params:
@@ -598,6 +599,7 @@ stages:
       - stages/piles/perception.py
       - stages/piles/singulation.py
       - stages/piles/stiction.py
+      - stages/piles/unpack_params.py
       - stages/stiction
       - stages/tasks
     params:
@@ -620,6 +622,7 @@ stages:
       - stages/piles/params.py
       - stages/piles/plots.py
       - stages/piles/stiction.py
+      - stages/piles/unpack_params.py
       - stages/stiction
       - stages/tasks
     params:
@@ -637,6 +640,30 @@ stages:
           y: bound_n
       - datasets/piles/plots/manifold.png
       - datasets/piles/plots/bound_vs_true.png
+  unpack:
+    cmd: outcome run unpack --task piles
+    deps:
+      - datasets/piles/episodes
+      - pipeline
+      - schemas
+      - stages/__init__.py
+      - stages/depth
+      - stages/piles/__init__.py
+      - stages/piles/object_labels.py
+      - stages/piles/params.py
+      - stages/piles/stiction.py
+      - stages/piles/unpack.py
+      - stages/piles/unpack_params.py
+      - stages/piles/unpack_scene.py
+      - stages/piles/unpack_strategies.py
+      - stages/stiction
+      - stages/tasks
+    params:
+      - unpack
+      - stiction
+      - simulate.physics
+    outs:
+      - datasets/piles/unpack
   bandit:
     cmd: outcome run bandit
     deps:
@@ -650,6 +677,15 @@ stages:
       - datasets/bandit
 # Plots of files inside a stage's outs (listed here, not as stage plots, so outs do not overlap).
 plots:
+  - datasets/piles/unpack/plots/planner.csv:
+      x: tries
+      y: extracted_mean
+  - datasets/piles/unpack/plots/top_first.csv:
+      x: tries
+      y: extracted_mean
+  - datasets/piles/unpack/plots/random.csv:
+      x: tries
+      y: extracted_mean
   - datasets/bandit/plots/mobility_stationary_optimal.csv:
       x: step
       y: [epsilon_greedy, ucb1, piu, piu_ed]

@@ -441,3 +441,13 @@ stiction_plots:              # one object's manifold (PNG, DVC plot) and bound a
   object: -1
   directions: 400
   cap_factor: 3.0            # never-moving directions drawn at 3 x the median distance
+
+unpack:                      # issue 29: unpack every pile; grasp limits, GPIS and bound from the stiction section
+  seed: 0                    # strategy s on pile e draws from SeedSequence(seed, "<task>.unpack.<s>", e)
+  shard_piles: 10            # piles per dask task (changes no table byte)
+  strategies: [planner, top_first, random]  # planner: grasp selection + probing; baselines straight up
+  max_probes: 5              # failed tries on one object before it is immovable (until the pile changes)
+  max_tries: 60              # tries per pile and strategy at most
+  settle_s: 1.0              # the pile settles at most this long after each extraction (s)
+  rest_speed_m_s: 0.001      # ... and stops earlier once every body is slower than this
+  probe_margin: 0.05         # a failed try's GPIS sample sits 5 % beyond the force it exerted

@@ -6,7 +6,9 @@
 - ``pile_perception`` (:mod:`stages.piles.perception`): the same labels from a noisy depth
   image: plane removal, singulation (:mod:`stages.piles.singulation`), estimated masses;
 - ``stiction_plots`` (:mod:`stages.piles.plots`): one object's manifold and the bound
-  against the pull test's force, as PNG and DVC plots.
+  against the pull test's force, as PNG and DVC plots;
+- ``unpack`` (:mod:`stages.piles.unpack`): every pile unpacked in MuJoCo by grasp candidate
+  selection with proprioceptive probing, and by two baselines (top first, random order).
 
 The piles' episodes come from ``simulate`` on the task ``piles`` (stage ``simulate_piles``
 in ``dvc.yaml``).
@@ -17,9 +19,11 @@ from __future__ import annotations
 from pipeline.paths import TEMPLATE
 from pipeline.stage import DvcStage, Output, StageSpec
 from stages.piles.params import PilePerceptionParams, StictionParams, StictionPlotsParams
+from stages.piles.unpack_params import STRATEGIES, UnpackParams
 
 EPISODES, STICTION = str(TEMPLATE.episodes_dir), str(TEMPLATE.stiction_table)
 PLOTS = str(TEMPLATE.plots_dir)
+UNPACK = f"{TEMPLATE.dataset}/unpack"
 
 STAGES = (
     StageSpec(
@@ -46,5 +50,13 @@ STAGES = (
                           Output(f"{PLOTS}/manifold.png", kind="plots"),
                           Output(f"{PLOTS}/bound_vs_true.png", kind="plots"),
                       )),),
+    ),
+    StageSpec(
+        "unpack", "piles unpacked in MuJoCo: grasp selection with probing against top-first and random baselines",
+        "stages.piles.unpack:run", section=("unpack", UnpackParams),
+        dvc=(DvcStage(task="piles", params=("unpack", "stiction", "simulate.physics"), deps=(EPISODES,),
+                      outs=(Output(UNPACK),),
+                      top_plots=tuple(Output(f"{UNPACK}/plots/{s}.csv", kind="plots",
+                                             plot={"x": "tries", "y": "extracted_mean"}) for s in STRATEGIES)),),
     ),
 )
