@@ -38,11 +38,12 @@ from typing import Any
 import numpy as np
 
 from pipeline.errors import InputError
+from stages.piles.object_labels import closest_point
 from stages.piles.params import StictionParams
 from stages.piles.unpack_params import UnpackParams
 from stages.piles.unpack_scene import PileScene
 from stages.stiction.directions import fibonacci_sphere
-from stages.stiction.gpis import sample_manifold
+from stages.stiction.gpis import GPIS, sample_manifold
 from stages.stiction.graph import WrenchGraph
 from stages.stiction.manifold import holds_at_rest
 from stages.stiction.probing import ProbeOutcome, ProbeState, propose, record_failure
@@ -144,11 +145,25 @@ def _rays(out: ProbeOutcome) -> list[Ray]:
     return rays
 
 
-def _propose(state: ProbeState) -> ProbeOutcome | None:
+def _propose(state: ProbeState, stiction: StictionParams) -> ProbeOutcome | None:
+    """:func:`~stages.stiction.probing.propose` with the ``stiction`` stage's closest-point search.
+
+    The same refit and the same ``immovable`` rule, but the closest point is searched as the
+    ``stiction`` stage labels do (:func:`stages.piles.object_labels.closest_point`,
+    ``stiction.gpis.refine``): the default ``local`` rings cost a fifth of the Nelder-Mead
+    refinement ``propose`` runs, which took 70 % of the planner's time. None: the surface
+    crosses no searched ray (nothing breaks stiction).
+    """
     try:
-        return propose(state)
-    except InputError:  # the surface crosses no searched ray: nothing breaks stiction
+        if stiction.gpis.refine == "nelder-mead":
+            return propose(state)
+        gpis = GPIS.fit(state.points, state.capped, length_scale=state.length_scale,
+                        noise=state.noise, offset=state.offset)
+        ev = closest_point(gpis, stiction.directions, stiction.gpis.refine)
+    except InputError:
         return None
+    movable = ev.bounded and ev.magnitude <= state.force_limit
+    return ProbeOutcome("propose" if movable else "immovable", ev, gpis)
 
 
 def unpack_planner(scene: PileScene, stiction: StictionParams, unpack: UnpackParams,
@@ -158,7 +173,8 @@ def unpack_planner(scene: PileScene, stiction: StictionParams, unpack: UnpackPar
     dirs = fibonacci_sphere(stiction.directions)
     while scene.remaining and len(rows) < unpack.max_tries and not scene.diverged:
         states, loaded = _probe_states(scene, stiction, rng, dirs)
-        outcomes = {i: _propose(s) for i, s in states.items()}
+        outcomes = {i: _propose(s, stiction) for i, s in states.items()}
+        rays = {i: _rays(out) for i, out in outcomes.items() if out is not None and out.status == "propose"}
         probes = dict.fromkeys(states, 0)
         extracted = False
         while len(rows) < unpack.max_tries and not scene.diverged:
@@ -166,7 +182,7 @@ def unpack_planner(scene: PileScene, stiction: StictionParams, unpack: UnpackPar
             for i, out in outcomes.items():
                 if out is None or out.status != "propose" or probes[i] >= unpack.max_probes:
                     continue
-                for ray in _rays(out):  # the extraction vector first; straight up only where it is not viable
+                for ray in rays[i]:  # the extraction vector first; straight up only where it is not viable
                     capability, torque_per_n = scene.capability(i, ray.direction, stiction.grasp)
                     if ray.distance <= capability:
                         candidates.append((loaded[i], ray.distance / capability, i, capability, torque_per_n, ray))
@@ -186,7 +202,9 @@ def unpack_planner(scene: PileScene, stiction: StictionParams, unpack: UnpackPar
                 outcomes[i] = None
                 continue
             states[i] = record_failure(states[i], ray.direction, force, margin=unpack.probe_margin)
-            outcomes[i] = _propose(states[i])
+            outcomes[i] = _propose(states[i], stiction)
+            if outcomes[i] is not None and outcomes[i].status == "propose":
+                rays[i] = _rays(outcomes[i])
         if not extracted:
             break
     return Unpacking(rows, _end(scene, rows, unpack))
