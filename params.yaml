@@ -450,4 +450,5 @@ unpack:                      # issue 29: unpack every pile; grasp limits, GPIS a
   max_tries: 60              # tries per pile and strategy at most
   settle_s: 1.0              # the pile settles at most this long after each extraction (s)
   rest_speed_m_s: 0.001      # ... and stops earlier once every body is slower than this
+  repeat_deg: 10.0           # a proposal within 10 deg of a failed try, with no more force, is not tried
   probe_margin: 0.05         # a failed try's GPIS sample sits 5 % beyond the force it exerted

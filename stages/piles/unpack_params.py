@@ -27,6 +27,7 @@ class UnpackParams(Section):
     max_tries: int = Field(60, ge=1, le=10_000, description="tries per pile and strategy at most")
     settle_s: float = Field(1.0, gt=0.0, le=30.0, description="the pile settles this long after each extraction (s)")
     rest_speed_m_s: float = Field(1e-3, gt=0.0, le=1.0, description="settling stops early below this body speed (m/s)")
+    repeat_deg: float = Field(10.0, ge=0.0, le=180.0, description="a try this close to a failed one, with no more force, is not made")
     probe_margin: float = Field(0.05, ge=0.0, le=1.0, description="a failed try's sample sits this far beyond its force")
 
     @field_validator("strategies")

@@ -22,7 +22,10 @@ distance plus ``stiction.bound_sigmas`` std), or at the capability limit along i
 the bound is beyond it. A failed try adds the probing data point at the force exerted
 (:func:`~stages.stiction.probing.record_failure`), refits and proposes again; an object
 whose surface lies beyond the capability, or which failed ``unpack.max_probes`` times,
-is immovable until the pile changes.
+is immovable until the pile changes; so is a proposal that would repeat a failed try
+(within ``unpack.repeat_deg`` of its direction, with no more force: typically a second
+pull at the capability limit, which the smoothed GPIS proposes when one failure does not
+move its surface past the limit).
 
 ``top_first``: the highest remaining COM first, straight up, at the capability limit;
 ``random``: a uniformly random remaining object, straight up, at the capability limit.
@@ -145,6 +148,18 @@ def _rays(out: ProbeOutcome) -> list[Ray]:
     return rays
 
 
+def _force(ray: Ray, capability: float, stiction: StictionParams) -> float:
+    """The force of a try along ``ray``: its bound, or the capability limit when that is lower."""
+    return min(ray.distance + stiction.bound_sigmas * ray.std, capability)
+
+
+def _repeats(failed: list[tuple[np.ndarray, float]], direction: np.ndarray, force: float,
+             unpack: UnpackParams) -> bool:
+    """Whether a try would repeat a failed one: within ``unpack.repeat_deg`` of it, with no more force."""
+    cos = math.cos(math.radians(unpack.repeat_deg))
+    return any(float(u @ direction) >= cos and f >= force * (1.0 - 1e-9) for u, f in failed)
+
+
 def _propose(state: ProbeState, stiction: StictionParams) -> ProbeOutcome | None:
     """:func:`~stages.stiction.probing.propose` with the ``stiction`` stage's closest-point search.
 
@@ -176,6 +191,7 @@ def unpack_planner(scene: PileScene, stiction: StictionParams, unpack: UnpackPar
         outcomes = {i: _propose(s, stiction) for i, s in states.items()}
         rays = {i: _rays(out) for i, out in outcomes.items() if out is not None and out.status == "propose"}
         probes = dict.fromkeys(states, 0)
+        failed: dict[int, list[tuple[np.ndarray, float]]] = {i: [] for i in states}
         extracted = False
         while len(rows) < unpack.max_tries and not scene.diverged:
             candidates = []
@@ -184,13 +200,14 @@ def unpack_planner(scene: PileScene, stiction: StictionParams, unpack: UnpackPar
                     continue
                 for ray in rays[i]:  # the extraction vector first; straight up only where it is not viable
                     capability, torque_per_n = scene.capability(i, ray.direction, stiction.grasp)
-                    if ray.distance <= capability:
+                    force = _force(ray, capability, stiction)
+                    if ray.distance <= capability and not _repeats(failed[i], ray.direction, force, unpack):
                         candidates.append((loaded[i], ray.distance / capability, i, capability, torque_per_n, ray))
                         break
             if not candidates:
                 break
             _, _, i, capability, torque_per_n, ray = min(candidates, key=lambda c: c[:3])
-            force = min(ray.distance + stiction.bound_sigmas * ray.std, capability)
+            force = _force(ray, capability, stiction)
             row = _row(scene, "planner", i, ray.direction, force, ray.distance, capability, torque_per_n, probes[i])
             rows.append(row)
             if row["success"]:
@@ -198,6 +215,7 @@ def unpack_planner(scene: PileScene, stiction: StictionParams, unpack: UnpackPar
                 extracted = True
                 break
             probes[i] += 1
+            failed[i].append((ray.direction, force))
             if row["pull_status"] != "not_moved":  # unstable: the try taught nothing about the force
                 outcomes[i] = None
                 continue

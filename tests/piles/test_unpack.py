@@ -16,6 +16,7 @@ from stages.piles.params import StictionParams
 from stages.piles.stiction import ok_piles
 from stages.piles.unpack import probing_convergence, progress_curve, summarise, unpack_pile, unpack_shard
 from stages.piles.unpack_params import UnpackParams
+from stages.piles.unpack_strategies import _repeats
 from stages.tasks import TASKS
 from stages.tasks.physics import PhysicsParams
 
@@ -120,3 +121,11 @@ def test_probing_convergence_counts_objects_extracted_within_three_probes() -> N
             row(0, 2, True, 0)]  # no failed try: not counted
     out = probing_convergence(rows)
     assert out == {"objects_with_failed_try": 2, "extracted_within_3_probes": 1, "share_within_3_probes": 0.5}
+
+
+def test_a_try_that_repeats_a_failed_one_is_not_made() -> None:
+    up, tilted = np.array([0.0, 0.0, 1.0]), np.array([0.0, math.sin(0.3), math.cos(0.3)])  # 17 degrees apart
+    failed = [(up, 150.0)]
+    assert _repeats(failed, up, 150.0, UNPACK) and _repeats(failed, up, 100.0, UNPACK)
+    assert not _repeats(failed, up, 160.0, UNPACK)  # more force: a new try
+    assert not _repeats(failed, tilted, 150.0, UNPACK)  # another direction: a new try
