@@ -1,4 +1,4 @@
-"""Unpacking simulated piles: every extraction try, and every pile per strategy (SPEC B; issue 29).
+"""Unpacking simulated piles: every extraction try, and every pile per strategy (SPEC B).
 
 Forces in N along the world axes (z up) at the object's centre of mass; the torque is the
 one that force makes at the top grasp (:func:`stages.piles.object_labels.top_grasp`);

@@ -1,4 +1,4 @@
-"""Corrective-action primitives (issue 27): what a robot could do after a failed placement.
+"""Corrective-action primitives: what a robot could do after a failed placement.
 
 One module per primitive, each registering itself with :data:`PRIMITIVES` when this
 package imports it: :mod:`~stages.actions.no_action`,

@@ -1,4 +1,4 @@
-"""Stage ``unpack``: unpack every simulated pile, planner against two baselines (issue 29; SPEC B).
+"""Stage ``unpack``: unpack every simulated pile, planner against two baselines (SPEC B).
 
 For every ``ok`` pile of ``datasets/<task>/episodes/`` (task ``piles``) and every strategy
 of ``unpack.strategies`` (:mod:`stages.piles.unpack_strategies`: ``planner``, the grasp

@@ -1,4 +1,4 @@
-"""A pile being unpacked in MuJoCo: extraction tries, taking objects out, settling (issue 29).
+"""A pile being unpacked in MuJoCo: extraction tries, taking objects out, settling.
 
 :class:`PileScene` holds one pile at rest (``final_scene``). :meth:`PileScene.try_pull` is one
 trial of the pull test (:class:`stages.tasks.piles.pull.PullTest` with ``max_factor`` and

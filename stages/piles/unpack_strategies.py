@@ -1,4 +1,4 @@
-"""How the next object is chosen: the planner and the two baselines (issue 29; SPEC B).
+"""How the next object is chosen: the planner and the two baselines (SPEC B).
 
 Every strategy unpacks one :class:`~stages.piles.unpack_scene.PileScene` with the same
 capability (``stiction.grasp`` at the top grasp) and returns its tries as rows of
