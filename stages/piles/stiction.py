@@ -197,11 +197,17 @@ def _measured_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-def run(ctx: StageContext) -> dict[str, Any]:
-    task = TASKS.get(ctx.task)
+def pile_task(name: str, stage: str, what: str):
+    """The task ``name``; a ConfigError unless it is a pile task (``stage`` ``what``s pile tasks)."""
+    task = TASKS.get(name)
     if task.object_schema is not PILE_OBJECTS_V1:
-        raise ConfigError(f"stage {STAGE!r} labels pile tasks (objects schema {PILE_OBJECTS_V1.id}); "
-                          f"task {ctx.task!r} has {task.object_schema.id}")
+        raise ConfigError(f"stage {stage!r} {what} pile tasks (objects schema {PILE_OBJECTS_V1.id}); "
+                          f"task {name!r} has {task.object_schema.id}")
+    return task
+
+
+def run(ctx: StageContext) -> dict[str, Any]:
+    task = pile_task(ctx.task, STAGE, "labels")
     params: StictionParams = ctx.params.stiction
     physics = ctx.params.simulate.physics
     paths = ctx.paths

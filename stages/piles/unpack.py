@@ -33,19 +33,16 @@ from threadpoolctl import threadpool_limits
 
 from pipeline.artefacts import read_parquet, write_parquet
 from pipeline.atomic import atomic_path, staged_dir
-from pipeline.errors import ConfigError
 from pipeline.params import params_hash
 from pipeline.provenance import Provenance, file_digest
 from pipeline.runner import Shard, episode_rng, make_shards, run_shards
 from pipeline.stage import StageContext
-from schemas.piles import PILE_OBJECTS_V1
 from schemas.unpack import UNPACK_PILES_V1, UNPACK_TRIES_V1
 from stages.piles.params import StictionParams
-from stages.piles.stiction import check_rows, ok_piles
+from stages.piles.stiction import check_rows, ok_piles, pile_task
 from stages.piles.unpack_params import UnpackParams
 from stages.piles.unpack_scene import PileScene
 from stages.piles.unpack_strategies import Unpacking, unpack_planner, unpack_straight_up
-from stages.tasks import TASKS
 from stages.tasks.physics import PhysicsParams
 from stages.tasks.piles.task import final_scene
 
@@ -147,10 +144,7 @@ def _write_csv(path, table: pa.Table) -> None:
 
 
 def run(ctx: StageContext) -> dict[str, Any]:
-    task = TASKS.get(ctx.task)
-    if task.object_schema is not PILE_OBJECTS_V1:
-        raise ConfigError(f"stage {STAGE!r} unpacks pile tasks (objects schema {PILE_OBJECTS_V1.id}); "
-                          f"task {ctx.task!r} has {task.object_schema.id}")
+    task = pile_task(ctx.task, STAGE, "unpacks")
     unpack: UnpackParams = ctx.params.unpack
     stiction: StictionParams = ctx.params.stiction
     physics = ctx.params.simulate.physics
