@@ -204,6 +204,7 @@ stages:
         - stages/imaging/depth_mcap.py
         - stages/imaging/params.py
         - stages/imaging/preprocess.py
+        - stages/imaging/targets.py
         - stages/stiction
         - stages/tasks
       params:
@@ -280,6 +281,7 @@ stages:
         - stages/imaging/preprocess.py
         - stages/imaging/render.py
         - stages/imaging/suite.py
+        - stages/imaging/targets.py
         - stages/models
         - stages/stiction
         - stages/tasks
@@ -313,6 +315,7 @@ stages:
         - stages/imaging/preprocess.py
         - stages/imaging/render.py
         - stages/imaging/suite.py
+        - stages/imaging/targets.py
         - stages/models
         - stages/stiction
         - stages/tasks

@@ -38,7 +38,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pipeline.arrays import row_views
-from pipeline.artefacts import check_schema, read_parquet, read_provenance, write_parquet
+from pipeline.artefacts import check_schema, read_provenance, write_parquet
 from pipeline.atomic import staged_dir, write_bytes_atomic
 from pipeline.errors import ConfigError, InputError, SchemaError
 from pipeline.manifest import check_listed_file, folder_manifest
@@ -59,7 +59,6 @@ from schemas.depth import (
     MASK_GROUND,
     PREPROCESSED_V1,
 )
-from schemas.modes import MODES_V1
 from stages.depth.bitmap import BitmapParams, crop_around, cut, intensity_from_mm, plane_reference, resize
 from stages.depth.camera import Intrinsics
 from stages.depth.container_frame import (
@@ -77,10 +76,10 @@ from stages.depth.shifts import ContainerPoseShift, IntrinsicsShift, believed_bo
 from stages.depth.sobel import NEEDS_BEFORE, SOBEL_INPUT, network_channels
 from stages.imaging.depth_mcap import parquet_bytes, worker_setup
 from stages.imaging.params import BeliefRandomiseParams, PreprocessParams
+from stages.imaging.targets import placement_modes
 from stages.tasks import TASKS
 
 STAGE = "preprocess"
-FALLBACK_CLASSES = ("success", "failure")
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,29 +97,6 @@ class DepthShard(Shard):
 
     def describe(self) -> str:
         return f"shard {self.index} ({self.name})"
-
-
-def mode_names(modes: list[str]) -> list[str]:
-    """Class names of the modes: ``success`` first, failure keys sorted, ``noise`` last."""
-    unique = set(modes)
-    failures = sorted(unique - {"success", "noise"})
-    return [m for m in ("success",) if m in unique] + failures + [m for m in ("noise",) if m in unique]
-
-
-def placement_modes(paths, task) -> tuple[dict[tuple[int, int], str], list[str], str, dict[str, str]]:
-    """Mode of every judged placement, the mode class names, the source and input hashes."""
-    features = read_parquet(paths.features, task.features_schema).select(["episode", "object", "success"])
-    inputs = {paths.features: file_digest(paths.features)}
-    modes_table = paths.modes_dir / "modes.parquet"
-    if modes_table.exists():
-        table = read_parquet(modes_table, MODES_V1).select(["episode", "object", "mode"]).to_pylist()
-        inputs[modes_table] = file_digest(modes_table)
-        judged = {(r["episode"], r["object"]) for r in features.to_pylist()}
-        modes = {(r["episode"], r["object"]): r["mode"] for r in table if (r["episode"], r["object"]) in judged}
-        return modes, mode_names(list(modes.values())), "modes/modes.parquet", inputs
-    modes = {(r["episode"], r["object"]): FALLBACK_CLASSES[0] if r["success"] else FALLBACK_CLASSES[1]
-             for r in features.to_pylist()}
-    return modes, list(FALLBACK_CLASSES), "features.parquet success (no modes/modes.parquet yet)", inputs
 
 
 @dataclass(frozen=True)
