@@ -21,7 +21,7 @@ import fnmatch
 import hashlib
 import json
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -107,7 +107,6 @@ class Manifest:
     scope: Path  # the folder being read
     entries: dict[str, dict[str, Any]]  # relative to ``folder``
     episodes: dict[str, Any] | None = None
-    problems: list[str] = field(default_factory=list)
 
     @property
     def path(self) -> Path:
@@ -150,7 +149,7 @@ class Manifest:
         for the files ``hashed`` names.
         """
         expected = self._in_scope()
-        to_hash = ({n for n in expected} if hashed is True else
+        to_hash = (set(expected) if hashed is True else
                    {Path(p).relative_to(self.folder).as_posix() for p in hashed} if hashed else set())
         problems = []
         present = {p.relative_to(self.folder).as_posix() for p in _listed_files(self.scope)}
