@@ -18,7 +18,6 @@ stages:
         - stages/placement/__init__.py
         - stages/placement/params.py
         - stages/placement/simulate.py
-        - stages/placement/trajectory_mcap.py
         - stages/stiction
         - stages/tasks
       params:
@@ -37,7 +36,6 @@ stages:
       - stages/placement/__init__.py
       - stages/placement/params.py
       - stages/placement/simulate.py
-      - stages/placement/trajectory_mcap.py
       - stages/stiction
       - stages/tasks
     params:
@@ -99,6 +97,36 @@ stages:
             x: setting
             y: score
             template: bar_horizontal
+  enrich:
+    foreach: ${placement_tasks}
+    do:
+      cmd: outcome run enrich --task ${item}
+      deps:
+        - datasets/${item}/features.parquet
+        - datasets/${item}/modes/modes.parquet
+        - datasets/${item}/modes/modes.json
+        - pipeline
+        - schemas
+        - stages/__init__.py
+        - stages/depth
+        - stages/models
+        - stages/modes/__init__.py
+        - stages/modes/catalogue.py
+        - stages/modes/enrich.py
+        - stages/modes/enrich_summary.py
+        - stages/modes/params.py
+        - stages/modes/proposal.py
+        - stages/stiction
+        - stages/tasks
+      params:
+        - enrich
+        - simulate
+        - features.bounds_tolerance_m
+        - tasks.${item}
+        - train.validation_share
+        - train.split_seed
+      outs:
+        - datasets/${item}/enriched
   labels:
     foreach: ${placement_tasks}
     do:
@@ -142,6 +170,7 @@ stages:
         - stages/__init__.py
         - stages/actions
         - stages/depth
+        - stages/models
         - stages/modes/__init__.py
         - stages/modes/action_summary.py
         - stages/modes/actions.py
@@ -168,6 +197,7 @@ stages:
       cmd: outcome run render --task ${item}
       deps:
         - datasets/${item}/episodes
+        - datasets/${item}/enriched
         - assets/ycb
         - pipeline
         - schemas
@@ -196,6 +226,7 @@ stages:
         - datasets/${item}/episodes
         - datasets/${item}/features.parquet
         - datasets/${item}/modes/modes.parquet
+        - datasets/${item}/enriched
         - pipeline
         - schemas
         - stages/__init__.py
@@ -220,6 +251,7 @@ stages:
       cmd: outcome run render_robust --task ${item}
       deps:
         - datasets/${item}/episodes
+        - datasets/${item}/enriched
         - assets/ycb
         - pipeline
         - schemas
@@ -237,6 +269,7 @@ stages:
         - evaluate.robust_seed
         - train.validation_share
         - train.split_seed
+        - enrich.validation_share
       outs:
         - datasets/${item}/depth_robust
   preprocess_robust:
@@ -248,6 +281,7 @@ stages:
         - datasets/${item}/episodes
         - datasets/${item}/features.parquet
         - datasets/${item}/modes/modes.parquet
+        - datasets/${item}/enriched
         - pipeline
         - schemas
         - stages/__init__.py
@@ -269,6 +303,7 @@ stages:
       cmd: outcome run render_shifts --task ${item}
       deps:
         - datasets/${item}/episodes
+        - datasets/${item}/enriched
         - assets/ycb
         - pipeline
         - schemas
@@ -293,6 +328,7 @@ stages:
         - evaluate.shifts
         - train.validation_share
         - train.split_seed
+        - enrich.validation_share
       outs:
         - datasets/${item}/suite/depth
   preprocess_shifts:
@@ -304,6 +340,7 @@ stages:
         - datasets/${item}/episodes
         - datasets/${item}/features.parquet
         - datasets/${item}/modes/modes.parquet
+        - datasets/${item}/enriched
         - pipeline
         - schemas
         - stages/__init__.py
@@ -362,6 +399,7 @@ stages:
         - train.bn_recalibration_images
         - train.channels_last
         - train.aux_weight
+        - enrich.validation_share
         - preprocess
         - render.plane_removal
         - render.intrinsics
@@ -411,6 +449,7 @@ stages:
         - train.bn_recalibration_images
         - train.channels_last
         - train.aux_weight
+        - enrich.validation_share
         - preprocess
         - render.plane_removal
         - render.intrinsics

@@ -34,6 +34,17 @@ modes:                       # DBSCAN over the standardised features of the fail
   key_min_difference: 0.5    # a feature names a mode when it differs by this many sd
   match_max_distance: 1.5    # a mode keeps a previous key within this distance (sd)
 
+enrich:                      # extra episodes where the rare modes arise (stages/modes/enrich.py, docs/enrich.md)
+  min_images_per_mode: 1000  # training images (judged placements) every mode should reach, nominal plus extra
+  min_validation_per_mode: 100
+  max_episodes: 5000         # extra episodes per task at most; 0: none
+  validation_share: 0.1      # share of the extra episodes held out for validation
+  round_episodes: 1000       # extra episodes simulated per round (the proposal is refitted between rounds)
+  candidates_per_round: 50000   # candidates screened per round at most (drawn values only, no simulation)
+  min_acceptance: 0.01       # floor of a candidate's acceptance: importance weights stay below mean / floor
+  strict: false              # true: fail when a mode misses its minimum within max_episodes
+  seed: 0                    # the proposal classifier's seed
+
 labels:
   orphans: fail              # a label whose mode no longer exists: fail | warn
 

@@ -9,6 +9,7 @@ from rich.table import Table
 from rich.text import Text
 
 from cli.action_labels import by_mode, figures_of, not_tried, rate_line, summary_of, worse_warning
+from cli.enrich_view import enriched_table
 from pipeline.paths import TaskPaths
 from stages.catalogue import load_project_params
 from stages.modes.catalogue import mode_keys, read_catalogue
@@ -86,7 +87,8 @@ def modes_command(root: Path, task: str, console: Console) -> None:
     primitive with its success rate and 95 % interval (and the cheapest primitive the stage
     recommends, when another); then every tried primitive per mode with its rate, interval and
     cost, the label's choice marked, and a warning per label whose primitive is measurably worse
-    than the mode's best (its upper bound below the best's lower bound)."""
+    than the mode's best (its upper bound below the best's lower bound). When stage ``enrich`` has
+    run, a second table gives every mode's nominal share and its share in the enriched set."""
     TASKS.get(task)
     paths = TaskPaths(root, task)
     catalogue = read_catalogue(paths.modes_dir / "modes.json")
@@ -113,6 +115,9 @@ def modes_command(root: Path, task: str, console: Console) -> None:
     table.add_row("[dim]noise[/]", str(counts["noise"]), f"{counts['noise'] / total:.1%}", "[dim]outliers, not a mode[/]",
                   "[dim]-[/]", *(["[dim]-[/]"] if cells else []))
     console.print(table)
+    enriched = enriched_table(paths)
+    if enriched is not None:
+        console.print(enriched)
     if summary is not None and summary["modes"]:
         console.print(_measured_table(summary, labels))
     for line in label_warnings(summary, labels, paths.actions_dir / "summary.json"):

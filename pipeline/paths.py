@@ -92,6 +92,12 @@ class TaskPaths:
         return self.dataset / "actions.csv"
 
     @property
+    def enriched_dir(self) -> Path:
+        """Stage ``enrich``'s extra episodes (the task's tables and MCAP shards), their features,
+        modes, proposal weights and ``summary.json``."""
+        return self.dataset / "enriched"
+
+    @property
     def depth_dir(self) -> Path:
         """Depth frames: ``frames-NNNNN.parquet`` and ``.mcap`` per shard."""
         return self.dataset / "depth"

@@ -85,6 +85,11 @@ def make_shards(n_items: int, shard_size: int) -> list[Shard]:
     ]
 
 
+ENRICHED_FIRST_EPISODE = 1_000_000_000
+"""The episode id of stage ``enrich``'s first extra episode (extra episode ``k`` is recorded as
+``ENRICHED_FIRST_EPISODE + k``), above any nominal dataset's ``tasks.<task>.episodes``."""
+
+
 def task_key(task: str) -> int:
     """A stable 32-bit integer for a task name (Python's ``hash`` is salted per process)."""
     return int.from_bytes(hashlib.sha256(task.encode()).digest()[:4], "little")

@@ -39,6 +39,9 @@ def write_params(root: Path, **task_overrides) -> Path:
         variant.pop("epochs", None)
     params["evaluate"]["timing_runs"] = 5
     params["actions"].update({"episodes_per_mode": 4, "trials": 1})  # its own tests try more
+    # A few extra episodes per task, so every pipeline run passes through enrich's rounds.
+    params["enrich"].update({"min_images_per_mode": 4, "min_validation_per_mode": 1, "max_episodes": 6,
+                             "round_episodes": 3, "candidates_per_round": 200})
     if "piles" in params["tasks"]:
         params["tasks"]["piles"]["episodes"] = 2
     params["bandit"]["runs"] = 20  # the bandit stage has its own tests; keep pipeline runs quick

@@ -16,18 +16,19 @@ from pipeline.stage import DvcStage, Output, StageSpec
 from stages.imaging.params import PreprocessParams, RenderParams
 
 EPISODES, FEATURES, MODES = str(TEMPLATE.episodes_dir), str(TEMPLATE.features), str(TEMPLATE.modes_dir / "modes.parquet")
-# The container boxes of the container_distance channel come from the episodes table.
-PREPROCESS_DEPS = (EPISODES, FEATURES, MODES)
+ENRICHED = str(TEMPLATE.enriched_dir)  # stage enrich's extra episodes, rendered and preprocessed with the nominal ones
+# The container boxes of the container_distance channel come from the episodes tables.
+PREPROCESS_DEPS = (EPISODES, FEATURES, MODES, ENRICHED)
 # The scene is rebuilt with simulate's physics; the task's own camera and plane removal.
 RENDER_KEYS = ("render", "simulate.seed", "simulate.physics", "tasks.{task}.render")
 PREPROCESS_KEYS = ("preprocess", "tasks.{task}.preprocess", "simulate.seed")
-SPLIT_KEYS = ("train.validation_share", "train.split_seed")
+SPLIT_KEYS = ("train.validation_share", "train.split_seed", "enrich.validation_share")
 
 STAGES = (
     StageSpec(
         "render", "synthetic Kinect depth frames of every episode's final scene", "stages.imaging.render:run",
         section=("render", RenderParams),
-        dvc=(DvcStage(over="placement", params=RENDER_KEYS, deps=(EPISODES, "assets/ycb"),
+        dvc=(DvcStage(over="placement", params=RENDER_KEYS, deps=(EPISODES, ENRICHED, "assets/ycb"),
                       outs=(Output(str(TEMPLATE.depth_dir)),)),),
     ),
     StageSpec(
@@ -40,7 +41,7 @@ STAGES = (
         "render_robust", "the validation episodes from other views with other noise", "stages.imaging.robust:run_render",
         dvc=(DvcStage(over="placement",
                       params=(*RENDER_KEYS, "evaluate.robust_seed", *SPLIT_KEYS),
-                      deps=(EPISODES, "assets/ycb"), outs=(Output(str(TEMPLATE.depth_robust_dir)),),
+                      deps=(EPISODES, ENRICHED, "assets/ycb"), outs=(Output(str(TEMPLATE.depth_robust_dir)),),
                       note="The second synthetic test set: the validation episodes from other views, other noise."),),
     ),
     StageSpec(
@@ -53,7 +54,7 @@ STAGES = (
         "render_shifts", "the validation episodes through every family of the robustness suite",
         "stages.imaging.suite:run_render",
         dvc=(DvcStage(over="placement", params=(*RENDER_KEYS, "evaluate.shifts", *SPLIT_KEYS),
-                      deps=(EPISODES, "assets/ycb"), outs=(Output(str(TEMPLATE.suite_depth_dir)),),
+                      deps=(EPISODES, ENRICHED, "assets/ycb"), outs=(Output(str(TEMPLATE.suite_depth_dir)),),
                       note="The robustness suite (evaluate.shifts): the validation episodes, one sensor shift a family."),),
     ),
     StageSpec(

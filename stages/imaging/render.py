@@ -155,7 +155,7 @@ class TaskCamera:
     plane: PlaneRemovalParams
 
     @classmethod
-    def of(cls, render: RenderParams, task: RenderSettings, name: str) -> "TaskCamera":
+    def of(cls, render: RenderParams, task: RenderSettings, name: str) -> TaskCamera:
         return cls(task.viewpoint_within(render.viewpoint, name), task.plane_removal_within(render.plane_removal))
 
 
@@ -282,6 +282,20 @@ def _shards(episodes: pa.Table, objects: pa.Table, size: int) -> list[FrameShard
     ]
 
 
+def episode_tables(paths, task: Task, with_files: bool = False):
+    """The episode and object tables of a task: the nominal episodes, then stage ``enrich``'s
+    extra ones where ``enriched/`` holds any. With ``with_files``: each with the files read."""
+    found = []
+    for name, schema in (("episodes.parquet", task.episode_schema), ("objects.parquet", task.object_schema)):
+        files = [paths.episodes_dir / name]
+        extra = paths.enriched_dir / name
+        if extra.exists():
+            files.append(extra)
+        table = pa.concat_tables([read_parquet(f, schema) for f in files])
+        found.append((table, files) if with_files else table)
+    return tuple(found)
+
+
 def run(ctx: StageContext) -> dict[str, Any]:
     """Render every 'ok' episode of ``ctx.task``; returns the readable summary."""
     return render_into(ctx, ctx.params.render, ctx.paths.depth_dir)
@@ -293,8 +307,7 @@ def episode_shards(ctx: StageContext, params: RenderParams, keep_episodes=None,
     provenance of what is rendered from them and the number of episodes read."""
     task = TASKS.get(ctx.task)
     paths = ctx.paths
-    episodes = read_parquet(paths.episodes_table, task.episode_schema)
-    objects = read_parquet(paths.objects_table, task.object_schema)
+    (episodes, episode_files), (objects, object_files) = episode_tables(paths, task, with_files=True)
     if keep_episodes is not None:
         kept = pa.array(sorted(keep_episodes), pa.int64())
         episodes = episodes.filter(pc.is_in(episodes.column("episode"), kept))
@@ -302,7 +315,7 @@ def episode_shards(ctx: StageContext, params: RenderParams, keep_episodes=None,
     provenance = Provenance(
         schema="", schema_version=0, stage=stage,
         params_hash=params_hash(params, ctx.task_params.render, {"seed": ctx.params.simulate.seed}),
-        inputs={str(p.relative_to(ctx.root)): file_digest(p) for p in (paths.episodes_table, paths.objects_table)},
+        inputs={str(p.relative_to(ctx.root)): file_digest(p) for p in (*episode_files, *object_files)},
     )
     return _shards(episodes, objects, params.shard_episodes), provenance, len(episodes)
 

@@ -36,7 +36,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from pipeline.artefacts import read_parquet, write_parquet
+from pipeline.artefacts import write_parquet
 from pipeline.atomic import staged_dir, write_bytes_atomic
 from pipeline.errors import SchemaError
 from pipeline.manifest import folder_manifest
@@ -50,7 +50,14 @@ from stages.imaging.depth_mcap import parquet_bytes, worker_setup
 from stages.imaging.measurement import Measurement
 from stages.imaging.params import RenderParams
 from stages.imaging.preprocess import preparation, preprocess_from
-from stages.imaging.render import FrameShard, TaskCamera, episode_measurement, episode_shards, render_frame
+from stages.imaging.render import (
+    FrameShard,
+    TaskCamera,
+    episode_measurement,
+    episode_shards,
+    episode_tables,
+    render_frame,
+)
 from stages.models.split import validation_mask
 from stages.tasks import TASKS
 from stages.tasks.base import Task
@@ -80,9 +87,10 @@ def is_rendered(shift: Shift | None) -> bool:
 def validation_episodes(ctx: StageContext) -> set[int]:
     """The episodes of ``ctx.task`` on the validation side of the training split."""
     task = TASKS.get(ctx.task)
-    episodes = read_parquet(ctx.paths.episodes_table, task.episode_schema).column("episode").to_numpy()
+    episodes = np.asarray([e for table in episode_tables(ctx.paths, task) for e in table.column("episode").to_pylist()])
     train = ctx.params.train
-    return set(np.asarray(episodes[validation_mask(episodes, train.validation_share, train.split_seed)]).tolist())
+    val = validation_mask(episodes, train.validation_share, train.split_seed, ctx.params.enrich.validation_share)
+    return set(episodes[val].tolist())
 
 
 def unrandomised(params: RenderParams) -> RenderParams:

@@ -1,7 +1,7 @@
 """The image targets of ``preprocess``: which mode each judged placement fell into, and the class names.
 
 With ``datasets/<task>/modes/modes.parquet`` (stage ``modes``) a placement's class is its
-mode; without it the targets fall back to the instructor's rule, classes ``success`` and
+mode, and the extra episodes of stage ``enrich`` (``enriched/modes.parquet``) add theirs; without it the targets fall back to the instructor's rule, classes ``success`` and
 ``failure`` from ``features.parquet``.
 """
 
@@ -30,6 +30,12 @@ def placement_modes(paths, task) -> tuple[dict[tuple[int, int], str], list[str],
         table = read_parquet(modes_table, MODES_V1).select(["episode", "object", "mode"]).to_pylist()
         inputs[modes_table] = file_digest(modes_table)
         judged = {(r["episode"], r["object"]) for r in features.to_pylist()}
+        extra = paths.enriched_dir / "modes.parquet"
+        if extra.exists():
+            rows = read_parquet(extra, MODES_V1).select(["episode", "object", "mode"]).to_pylist()
+            inputs[extra] = file_digest(extra)
+            table += rows
+            judged |= {(r["episode"], r["object"]) for r in rows}
         modes = {(r["episode"], r["object"]): r["mode"] for r in table if (r["episode"], r["object"]) in judged}
         return modes, mode_names(list(modes.values())), "modes/modes.parquet", inputs
     modes = {(r["episode"], r["object"]): FALLBACK_CLASSES[0] if r["success"] else FALLBACK_CLASSES[1]

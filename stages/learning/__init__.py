@@ -22,6 +22,8 @@ INPUT_KEYS = ("preprocess", "render.plane_removal", "render.intrinsics",
               "tasks.{task}.train", "tasks.{task}.preprocess", "tasks.{task}.render")
 # The train keys every model of a task trains by (the task's own model also reads train.channels).
 COMMON_KEYS = tuple(f"train.{k}" for k in TrainParams.model_fields if k not in ("channels", "variants", "ensembles"))
+# The extra episodes of enrich are split with a share of their own.
+COMMON_KEYS = (*COMMON_KEYS, "enrich.validation_share")
 OWN_KEYS = ("train.channels", *COMMON_KEYS)
 SCORE_KEYS = ("evaluate.presence_min_pixels", "evaluate.timing_runs", "evaluate.shifts")
 SCORED = (PREPROCESSED, str(TEMPLATE.preprocessed_robust_dir), str(TEMPLATE.suite_preprocessed_dir))

@@ -29,6 +29,7 @@ import torch
 
 from pipeline.artefacts import read_parquet
 from pipeline.atomic import atomic_path
+from pipeline.runner import ENRICHED_FIRST_EPISODE
 from pipeline.stage import StageContext
 from schemas.depth import CLASS_FIRST_MODE, FLAG_OK, SUITE_FRAMES_FILE, SUITE_FRAMES_V1
 from stages.depth.shifts import CLEAN
@@ -149,12 +150,17 @@ def run(ctx: StageContext) -> dict[str, Any]:
     target = "image" if meta["kind"] == "classifier" else "pixels"
     channels = tuple(meta["input_spec"]["channels"])
     share, split_seed = meta["params"]["validation_share"], meta["params"]["split_seed"]
+    enriched_share = meta["params"].get("enriched_validation_share")
     data = PreprocessedDataset(ctx.paths.preprocessed_dir, target=target, channels=channels,
-                               keep_episodes=lambda episodes: validation_mask(episodes, share, split_seed))
+                               keep_episodes=lambda episodes: validation_mask(episodes, share, split_seed, enriched_share))
     metrics: dict[str, Any] = {"task": ctx.task, "model": meta["model_name"], "kind": meta["kind"],
                                **({"variant": ctx.variant} if ctx.variant else {}),
                                "input_channels": list(channels),
                                "validation": score(model, meta, data, ctx.params.evaluate)}
+    if (data.episodes >= ENRICHED_FIRST_EPISODE).any():  # the nominal distribution's own validation images
+        nominal = PreprocessedDataset(ctx.paths.preprocessed_dir, target=target, channels=channels, keep_episodes=lambda e: (
+            validation_mask(e, share, split_seed) & (np.asarray(e) < ENRICHED_FIRST_EPISODE)))
+        metrics["validation_nominal"] = score(model, meta, nominal, ctx.params.evaluate)
     robust_dir = ctx.paths.preprocessed_robust_dir
     if robust_dir.exists():
         robust = PreprocessedDataset(robust_dir, target=target, channels=channels)

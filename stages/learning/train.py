@@ -153,7 +153,8 @@ def run(ctx: StageContext) -> dict[str, Any]:
     data = PreprocessedDataset(folder, target="image" if kind == "classifier" else "pixels", channels=spec_of_run.channels)
     if len(data) < 2:
         raise StageError(f"{folder}: {len(data)} usable images; a {kind} needs at least two")
-    val = torch.from_numpy(validation_mask(data.episodes, params.validation_share, params.split_seed))
+    enriched_share = ctx.params.enrich.validation_share
+    val = torch.from_numpy(validation_mask(data.episodes, params.validation_share, params.split_seed, enriched_share))
     if val.all() or not val.any():
         raise StageError(f"{folder}: the {params.validation_share:.0%} split leaves one side empty ({len(data)} images)")
     spec = InputSpec(channels=data.channels, height=data.x.shape[-2], width=data.x.shape[-1])
@@ -175,7 +176,7 @@ def run(ctx: StageContext) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     save_checkpoint(
         out / "model.pt", model.cpu(), data.classes, kwargs,
-        params=params.model_dump(mode="json"), task_train=own.model_dump(mode="json"),
+        params={**params.model_dump(mode="json"), "enriched_validation_share": enriched_share}, task_train=own.model_dump(mode="json"),
         params_hash=params_hash(params, own), task=ctx.task, variant=spec_of_run.variant,
         data={str(folder.relative_to(ctx.root)): file_digest(folder)},
         history=result.history, best_epoch=result.best_epoch, train_images_per_s=round(result.images_per_s, 1),

@@ -6,6 +6,8 @@
   (:mod:`stages.modes.catalogue`);
 - ``labels`` (:mod:`stages.modes.labels`): the labellers' ``labels/<task>.yaml`` checked
   against the modes and the primitives each task tries, into ``modes/actions.json``;
+- ``enrich`` (:mod:`stages.modes.enrich`): extra episodes drawn where the rare modes arise
+  (:mod:`stages.modes.proposal`), until every mode has its minimum of images, into ``enriched/``;
 - ``actions`` (:mod:`stages.modes.actions`): the corrective-action primitives
   (:mod:`stages.actions`) tried on each mode's failures in MuJoCo, into ``actions/``.
 """
@@ -14,7 +16,7 @@ from __future__ import annotations
 
 from pipeline.paths import TEMPLATE
 from pipeline.stage import DvcStage, Output, StageSpec
-from stages.modes.params import ActionsParams, LabelsParams, ModesParams
+from stages.modes.params import ActionsParams, EnrichParams, LabelsParams, ModesParams
 
 MODES = str(TEMPLATE.modes_dir)
 ACTIONS = str(TEMPLATE.actions_dir)
@@ -31,6 +33,15 @@ STAGES = (
             Output(f"{MODES}/k_distance.csv", kind="plots", plot={"x": "rank_share", "y": "distance", "template": "linear"}),
             Output(f"{MODES}/sweep.csv", kind="plots", plot={"x": "setting", "y": "score", "template": "bar_horizontal"}),
         )),),
+    ),
+    StageSpec(
+        "enrich", "draw extra episodes where the rare modes arise, until every mode has its minimum",
+        "stages.modes.enrich:run", section=("enrich", EnrichParams),
+        dvc=(DvcStage(over="placement",
+                      params=("enrich", "simulate", "features.bounds_tolerance_m", "tasks.{task}",
+                              "train.validation_share", "train.split_seed"),
+                      deps=(str(TEMPLATE.features), f"{MODES}/modes.parquet", f"{MODES}/modes.json"),
+                      outs=(Output(str(TEMPLATE.enriched_dir)),)),),
     ),
     StageSpec(
         "labels", "check the labellers' corrective actions against the modes", "stages.modes.labels:run",

@@ -4,28 +4,16 @@ recommendation, written as ``datasets/<task>/actions/summary.json`` and read by 
 from __future__ import annotations
 
 import json
-import math
 from collections import Counter
 from pathlib import Path
 from typing import Any
 
 from pipeline.errors import SchemaError
 from schemas.actions import ACTIONS_SUMMARY_SCHEMA, ACTIONS_SUMMARY_VERSION
+from stages.models.metrics import wilson
 
-Z_95 = 1.959963984540054  # the standard normal's 97.5 % quantile
 INTERVAL_DOC = ("95 % Wilson score interval of P(success) over the judged trials, the trials counted as "
                 "independent (several trials share a placement, so the interval is narrower than one over placements)")
-
-
-def wilson(successes: int, n: int, z: float = Z_95) -> tuple[float, float]:
-    """The Wilson score interval ``(low, high)`` of a binomial proportion; ``(0, 1)`` when ``n`` is 0."""
-    if n == 0:
-        return 0.0, 1.0
-    p = successes / n
-    denominator = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / denominator
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denominator
-    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def primitive_summary(name: str, rows: list[dict]) -> dict[str, Any]:

@@ -73,3 +73,24 @@ class ActionsParams(Section):
             if task not in TASKS:
                 raise ValueError(f"actions.candidates.{task}: unknown task.{did_you_mean(task, TASKS.names())} "
                                  f"Known tasks: {', '.join(TASKS.names())}")
+
+
+class EnrichParams(Section):
+    """``enrich``: extra episodes drawn where the rare modes arise, until each has its minimum.
+
+    A mode's images are its judged placements; the extra episodes' validation side is drawn
+    with ``validation_share`` (:func:`stages.models.split.validation_mask`). Each round draws
+    candidate episodes from the task's own sampler (a stream of its own), keeps each with an
+    acceptance probability that favours the modes still short (:mod:`stages.modes.proposal`),
+    never below ``min_acceptance``, and simulates ``round_episodes`` of them.
+    """
+
+    min_images_per_mode: int = Field(1000, ge=0, le=10_000_000, description="training images every mode should reach")
+    min_validation_per_mode: int = Field(100, ge=0, le=10_000_000, description="validation images every mode should reach")
+    max_episodes: int = Field(5000, ge=0, le=10_000_000, description="extra episodes per task at most (0: no enrichment)")
+    validation_share: float = Field(0.1, gt=0.0, lt=1.0, description="share of the extra episodes held out for validation")
+    round_episodes: int = Field(1000, ge=1, le=1_000_000, description="extra episodes simulated per round")
+    candidates_per_round: int = Field(50_000, ge=100, le=100_000_000, description="candidates screened per round at most")
+    min_acceptance: float = Field(0.01, gt=0.0, le=1.0, description="floor of the acceptance probability (bounds the weights)")
+    strict: bool = Field(False, description="fail the stage when a mode misses its minimum")
+    seed: int = Field(0, ge=0, description="seed of the proposal's classifier")

@@ -22,40 +22,15 @@ import pyarrow as pa
 from pipeline.artefacts import write_parquet
 from pipeline.atomic import staged_dir, write_bytes_atomic
 from pipeline.errors import StageError
-from pipeline.params import Section, params_hash
+from pipeline.params import params_hash
 from pipeline.provenance import Provenance
-from pipeline.runner import Shard, episode_rng, episode_seed, make_shards, run_shards
+from pipeline.runner import make_shards, run_shards
 from pipeline.stage import StageContext
 from stages.placement.params import SimulateParams
-from stages.placement.trajectory_mcap import trajectory_shard
 from stages.tasks import TASKS
+from stages.tasks.episodes import simulate_shard
 
 STAGE = "simulate"
-
-
-def simulate_shard(
-    shard: Shard, task_name: str, task_params_: Section, sim: SimulateParams, provenance: Provenance
-) -> tuple[pa.Table, pa.Table, bytes]:
-    """Simulate one shard: its episode and object tables and its MCAP bytes.
-
-    Runs on a dask worker: everything it needs comes in as arguments (no files read).
-    """
-    task = TASKS.get(task_name)
-    results, episode_rows, object_rows = [], [], []
-    for episode in shard.episodes:
-        rng = episode_rng(sim.seed, task_name, episode)
-        result = task.simulate_episode(task_params_, sim.physics, episode, rng)
-        state = episode_seed(sim.seed, task_name, episode).generate_state(1, dtype="uint64")[0]
-        result.episode.update(seed=sim.seed, episode_seed=int(state >> 1))
-        results.append(result)
-        episode_rows.append(result.episode)
-        object_rows.extend(result.objects)
-    mcap = trajectory_shard(results, task.trajectory_profile, provenance)
-    episodes = pa.Table.from_pylist(episode_rows).select(task.episode_schema.column_names())
-    objects = pa.Table.from_pylist(object_rows, schema=None) if object_rows else task.object_schema.arrow().empty_table()
-    return episodes.cast(task.episode_schema.arrow()), objects.select(task.object_schema.column_names()).cast(
-        task.object_schema.arrow()
-    ), mcap
 
 
 def run(ctx: StageContext) -> dict[str, Any]:
@@ -70,7 +45,8 @@ def run(ctx: StageContext) -> dict[str, Any]:
         task.preflight(tparams)
     shards = make_shards(tparams.episodes, sim.shard_episodes)
     work = functools.partial(
-        simulate_shard, task_name=ctx.task, task_params_=tparams, sim=sim, provenance=provenance
+        simulate_shard, task_name=ctx.task, task_params_=tparams, seed=sim.seed, physics=sim.physics,
+        provenance=provenance,
     )
     episodes: dict[int, pa.Table] = {}
     objects: dict[int, pa.Table] = {}

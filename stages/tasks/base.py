@@ -136,6 +136,12 @@ class Task:
             ``drawn`` maps each drawn value's name (with its unit) to the value. For a task
             whose release is relative to other objects (a stack): the corrective actions
             ``regrasp_and_place`` and ``clear_and_restart`` release with it.
+        drawn_placements: ``(task params, rng) -> {object: {name: value}}``: what the task's
+            sampler draws first from an episode's generator, for each placement it judges
+            (keyed by object index as in ``features``), as named numbers with their units;
+            ``simulate_episode`` with a fresh generator of the same seed draws the same
+            values. Stage ``enrich`` learns where each mode arises over them and screens
+            candidate episodes with them before simulating any.
     """
 
     name: str
@@ -159,6 +165,7 @@ class Task:
     final_spec: Callable[..., Any] | None = None
     rest_rows: Callable[[Any, Any, list[dict]], list[dict]] | None = None
     release_again: Callable[..., tuple[dict[str, float], float]] | None = None
+    drawn_placements: Callable[..., dict[int, dict[str, float]]] | None = None
 
     def default_params(self) -> TaskParams:
         return self.params_model(**self.defaults)

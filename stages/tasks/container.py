@@ -104,3 +104,21 @@ def sample_container(p: Any, rng: np.random.Generator) -> tuple[Container, np.nd
         nominal.inner_x_m * scale[0], nominal.inner_y_m * scale[1], nominal.height_m * scale[2], nominal.wall_m,
     )
     return container, scale
+
+
+def drawn_container(scale: np.ndarray) -> dict[str, float]:
+    """The drawn container values that shape a placement's outcome (``Task.drawn_placements``)."""
+    return {"container_scale_x": float(scale[0]), "container_scale_y": float(scale[1]),
+            "container_scale_z": float(scale[2])}
+
+
+def drawn_offset(container: Container, offset_xy: np.ndarray) -> dict[str, float]:
+    """A drop offset from the container centre (world axes, m) in the container's own axes,
+    as a share of its inner half width along each axis (1: above the inner wall), and
+    the same in metres (``Task.drawn_placements``)."""
+    c, s = math.cos(container.yaw_rad), math.sin(container.yaw_rad)
+    along = c * float(offset_xy[0]) + s * float(offset_xy[1])
+    across = -s * float(offset_xy[0]) + c * float(offset_xy[1])
+    return {"offset_along_m": along, "offset_across_m": across,
+            "offset_along_share": float(along / (container.inner_x_m / 2)),
+            "offset_across_share": float(across / (container.inner_y_m / 2))}

@@ -20,10 +20,10 @@ from stages.actions.scene import action_scene
 from stages.actions.trial import judge, run_trial
 from stages.modes.params import ActionsParams
 from stages.placement.params import SimulateParams
-from stages.placement.simulate import simulate_shard
 from stages.tasks import TASKS
 from stages.tasks.container import Container
 from stages.tasks.cuboid.task import CuboidScene, simulate_scene
+from stages.tasks.episodes import simulate_shard
 from tests.conftest import REPO
 
 PHYSICS = SimulateParams().physics
@@ -88,7 +88,7 @@ def _episodes(task_name: str, n: int = 2):
     params = task.default_params().model_copy(update={"episodes": n})
     if "assets_dir" in type(params).model_fields:
         params = params.model_copy(update={"assets_dir": str(REPO / "assets" / "ycb")})
-    episodes, objects, _ = simulate_shard(Shard(0, 0, n), task_name, params, SimulateParams(), Provenance("", 0, "simulate", "t"))
+    episodes, objects, _ = simulate_shard(Shard(0, 0, n), task_name, params, 0, SimulateParams().physics, Provenance("", 0, "simulate", "t"))
     for episode in episodes.to_pylist():
         if episode["status"] == "ok":
             yield episode, sorted((o for o in objects.to_pylist() if o["episode"] == episode["episode"]), key=lambda o: o["object"])

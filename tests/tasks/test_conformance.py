@@ -11,10 +11,10 @@ import pytest
 
 from pipeline.artefacts import table_digest
 from pipeline.provenance import Provenance
-from pipeline.runner import Shard
+from pipeline.runner import Shard, episode_rng
 from stages.placement.params import SimulateParams
-from stages.placement.simulate import simulate_shard
 from stages.tasks import TASKS
+from stages.tasks.episodes import simulate_shard
 from stages.tasks.settings import PIPELINE_BLOCKS, PlacementTaskParams
 from tests.conftest import REPO
 
@@ -32,7 +32,7 @@ def _small(name: str):
 
 def _shard(name: str, params) -> tuple[pa.Table, pa.Table, bytes]:
     provenance = Provenance("", 0, "simulate", "test")
-    return simulate_shard(Shard(0, 0, EPISODES), name, params, SimulateParams(), provenance)
+    return simulate_shard(Shard(0, 0, EPISODES), name, params, 0, SimulateParams().physics, provenance)
 
 
 @pytest.mark.sim
@@ -72,3 +72,20 @@ def test_every_task_keeps_the_task_contract(name):
     for column in task.mode_features:
         values = features.column(column).to_numpy(zero_copy_only=False).astype(float)
         assert np.isfinite(values).all(), column
+
+    # what the sampler draws first (stage enrich screens candidates with it): one entry per
+    # judged placement, and the values the episode's rows recorded
+    assert task.drawn_placements is not None
+    episode_rows = {r["episode"]: r for r in episodes.to_pylist()}
+    for episode in sorted(set(features.column("episode").to_pylist())):
+        drawn = task.drawn_placements(params, episode_rng(0, name, episode))
+        judged = [o for e, o in zip(features.column("episode").to_pylist(), features.column("object").to_pylist())
+                  if e == episode]
+        assert sorted(drawn) == sorted(judged)
+        for obj, values in drawn.items():
+            row = {**episode_rows[episode], **next(o for o in objects.to_pylist() if (o["episode"], o["object"]) == (episode, obj))}
+            shared = [k for k in values if k in row]
+            assert shared, f"{name}: no drawn value is recorded in its tables"
+            for key in shared:
+                assert values[key] == pytest.approx(row[key], abs=1e-9), key
+            assert all(np.isfinite(v) for v in values.values())

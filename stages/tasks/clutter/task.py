@@ -77,7 +77,7 @@ from stages.tasks.clutter.models import (
 )
 from stages.tasks.clutter.render import render_scene
 from stages.tasks.clutter.scene import ClutterPlacementParams, ClutterScene, sample_scene
-from stages.tasks.container import CONTAINER_PARTS
+from stages.tasks.container import CONTAINER_PARTS, drawn_container, drawn_offset
 from stages.tasks.physics import POSE_KEYS, PhysicsParams, rows_before_release, settle
 
 SUPPORT_MIN_NORMAL_Z = 0.5  # a contact holds an object up when its normal is within 60 deg of up
@@ -172,6 +172,17 @@ def simulate_clutter_episode(
     """Sample, release the clutter, settle, release the bottle, settle, and tabulate."""
     scene = sample_scene(p, rng)
     return simulate_scene(p, physics, scene, episode)
+
+
+def drawn_placements(p: ClutterPlacementParams, rng: np.random.Generator) -> dict[int, dict[str, float]]:
+    """The drawn values of the episode ``rng`` starts, for its judged placement, the manipuland
+    (object 0; ``Task.drawn_placements``): bin scale, clutter count and which objects, the
+    bottle's drop offset in the bin's axes and its release angles (rad)."""
+    scene = sample_scene(p, rng)
+    present = {f"clutter_{name}": float(i in scene.clutter) for i, name in enumerate(p.clutter_assets)}
+    return {0: {**drawn_container(scene.scale), "n_clutter": float(len(scene.clutter)), **present,
+                **drawn_offset(scene.container, scene.offsets[0]), "drop_roll_rad": float(scene.euler[0, 0]),
+                "drop_pitch_rad": float(scene.euler[0, 1]), "drop_yaw_rad": float(scene.euler[0, 2])}}
 
 
 def simulate_scene(p: ClutterPlacementParams, physics: PhysicsParams, scene: ClutterScene, episode: int = 0,
@@ -355,5 +366,5 @@ TASKS.add("clutter_placement", Task(
     scene_before_release=functools.partial(rows_before_release, prefix="before", released_role="manipuland"),
     release_point=release_point,
     render_scene=render_scene,  # final_scene's geometry from models compiled once per process
-    final_spec=final_spec, rest_rows=rest_rows,
+    final_spec=final_spec, rest_rows=rest_rows, drawn_placements=drawn_placements,
 ))

@@ -29,7 +29,14 @@ from pipeline.params import FloatRange, IntRange
 from schemas.features import CLUSTER_FEATURES, FEATURE_WORDS, FEATURES_V1
 from schemas.placement import EPISODES_V1, OBJECTS_V1, TRAJECTORY_V1
 from stages.tasks.base import GROUND_RGBA, TASKS, EpisodeResult, SceneBox, Task
-from stages.tasks.container import CONTAINER_PARTS, Container, NominalContainer, sample_container
+from stages.tasks.container import (
+    CONTAINER_PARTS,
+    Container,
+    NominalContainer,
+    drawn_container,
+    drawn_offset,
+    sample_container,
+)
 from stages.tasks.physics import FINAL_POSE_COLUMNS, PhysicsParams, body_contacts, pose_at_rest, settle
 from stages.tasks.placement_features import placement_features
 from stages.tasks.settings import PlacementTaskParams, RenderSettings, TrainSettings
@@ -121,6 +128,17 @@ def sample_scene(p: CuboidPlacementParams, rng: np.random.Generator) -> CuboidSc
     offsets = rng.uniform(-half_range, half_range, size=(n, 2))
     euler = rng.uniform(*p.orientation_rad, size=(n, 3))
     return CuboidScene(container, scale, sizes, offsets, euler, p.release_clearance_m)
+
+
+def drawn_placements(p: CuboidPlacementParams, rng: np.random.Generator) -> dict[int, dict[str, float]]:
+    """The drawn values of every cuboid of the episode ``rng`` starts (``Task.drawn_placements``):
+    container scale, cuboid count, sides (m), drop offset in the container's axes, release angles (rad)."""
+    scene = sample_scene(p, rng)
+    shared = {**drawn_container(scene.scale), "n_objects": float(len(scene.sizes))}
+    return {i: {**shared, "size_x_m": float(size[0]), "size_y_m": float(size[1]), "size_z_m": float(size[2]),
+                **drawn_offset(scene.container, scene.offsets[i]),
+                "drop_roll_rad": float(euler[0]), "drop_pitch_rad": float(euler[1]), "drop_yaw_rad": float(euler[2])}
+            for i, (size, euler) in enumerate(zip(scene.sizes, scene.euler))}
 
 
 def simulate_cuboid_episode(
@@ -261,7 +279,7 @@ def _make_cuboid_task(name: str, doc: str, **defaults) -> Task:
         trajectory_profile=TRAJECTORY_V1, features_schema=FEATURES_V1,
         simulate_episode=simulate_cuboid_episode, extract_features=placement_features, final_scene=final_scene,
         mode_features=CLUSTER_FEATURES, feature_words=FEATURE_WORDS, doc=doc, defaults=defaults,
-        final_spec=final_spec, rest_rows=rest_rows,
+        final_spec=final_spec, rest_rows=rest_rows, drawn_placements=drawn_placements,
     )
 
 
