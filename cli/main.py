@@ -153,6 +153,8 @@ def _parser() -> argparse.ArgumentParser:
     scores.add_argument("--task", default=None, help="only this task's models")
     scores.add_argument("--root", type=Path, default=None, metavar="DIR", help="project root (default: found from cwd)")
     scores.add_argument("--json", action="store_true", help="print one JSON object: model -> set -> score")
+    scores.add_argument("--per-mode", action="store_true",
+                        help="also every model's recall and precision per mode, with 95 %% intervals and counts")
     predict = commands.add_parser("predict", help="mode probabilities and corrective action of a depth image",
                                   description="Classify a depth image with a trained model and print the corrective action.")
     predict.add_argument("model", type=Path, help="checkpoint, e.g. models/cuboid_placement_single/model.pt")
@@ -219,7 +221,7 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "scores":
             from cli.scores import scores_command
 
-            scores_command((args.root or find_root()).resolve(), args.task, args.json, out)
+            scores_command((args.root or find_root()).resolve(), args.task, args.json, out, args.per_mode)
         elif args.command == "report":
             from cli.report import report_command
 

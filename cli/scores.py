@@ -61,14 +61,38 @@ def scores_table(models: list[tuple[str, dict[str, Any]]], title: str = "") -> T
                                  "[frames flagged, counted as misjudged]"),
                   caption_justify="left")
     table.columns[0].no_wrap = True
-    rows = [("validation", lambda m: m["validation"]), ("second test set", lambda m: m.get("robust"))]
+    rows = [("validation", lambda m: m["validation"])]
+    if any("validation_nominal" in m for _, m in models):  # enrich's extra episodes left out
+        rows.append(("validation, nominal", lambda m: m.get("validation_nominal")))
+    rows.append(("second test set", lambda m: m.get("robust")))
     rows += [(f, lambda m, f=f: m.get("shifts", {}).get(f)) for f in families]
     for index, (label, pick) in enumerate(rows):
-        table.add_row(label, *(_cell(pick(m), KEYS[m["kind"]]) for _, m in models), end_section=index == 1)
+        table.add_row(label, *(_cell(pick(m), KEYS[m["kind"]]) for _, m in models), end_section=label == "second test set")
     return table
 
 
-def scores_command(root: Path, task: str | None, as_json: bool, console) -> None:
+def per_mode_table(name: str, metrics: dict[str, Any]) -> Table:
+    """One model's recall and precision per mode, with 95 % Wilson intervals and counts, on its
+    validation set and the second test set (a segmenter's: over pixels)."""
+    unit = "images" if metrics["kind"] == "classifier" else "pixels"
+    table = Table("set", "mode", "recall [95 %]", unit, "precision [95 %]", "predicted",
+                  title=escape(f"{name}: {metrics['model']}, per mode"), title_justify="left")
+    for label, key in (("validation", "validation"), ("validation, nominal", "validation_nominal"), ("second test set", "robust")):
+        scores = metrics.get(key)
+        if not scores:
+            continue
+        per_mode = (scores if metrics["kind"] == "classifier" else scores["pixels"])["per_mode"]
+        for mode, row in per_mode.items():
+            if "recall_interval" not in row or not (row["support"] or row["predicted"]):
+                continue
+            (r_low, r_high), (p_low, p_high) = row["recall_interval"], row["precision_interval"]
+            table.add_row(label, escape(mode), f"{row['recall']:.3f} [{r_low:.3f}, {r_high:.3f}]", str(row["support"]),
+                          f"{row['precision']:.3f} [{p_low:.3f}, {p_high:.3f}]", str(row["predicted"]))
+        table.add_section()
+    return table
+
+
+def scores_command(root: Path, task: str | None, as_json: bool, console, per_mode: bool = False) -> None:
     models = scored_models(root, task)
     if as_json:
         print(json.dumps({name: {"validation": m["validation"].get(KEYS[m["kind"]]),
@@ -80,3 +104,6 @@ def scores_command(root: Path, task: str | None, as_json: bool, console) -> None
         by_task.setdefault(metrics["task"], []).append((name.removeprefix(f"{metrics['task']}/"), metrics))
     for owner, task_models in by_task.items():
         console.print(scores_table(task_models, title=owner))
+        if per_mode:
+            for name, metrics in task_models:
+                console.print(per_mode_table(f"{owner}/{name}" if name != owner else owner, metrics))

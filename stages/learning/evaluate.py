@@ -112,6 +112,26 @@ def _members(members: list[dict]) -> str:
     return ", ".join(f"{m['name']} ({m['model']})" for m in members)
 
 
+def _per_mode_lines(kind: str, sets: dict[str, dict | None]) -> list[str]:
+    """The card's per-mode table: recall and precision with their 95 % Wilson intervals and counts."""
+    unit = "images" if kind == "classifier" else "pixels"
+    lines = ["", "## Per mode", "", f"Recall and precision with their 95 % Wilson intervals; counts in {unit}; "
+             "balanced accuracy is the mean recall over the modes present.", "",
+             f"| set | mode | recall [95 %] | {unit} | precision [95 %] | predicted |", "|---|---|---|---|---|---|"]
+    for name, scores in sets.items():
+        if not scores:
+            continue
+        table = scores if kind == "classifier" else scores["pixels"]
+        for mode, row in table["per_mode"].items():
+            if row["support"] or row["predicted"]:
+                r_low, r_high = row["recall_interval"]
+                p_low, p_high = row["precision_interval"]
+                lines.append(f"| {name} | {mode} | {row['recall']:.3f} [{r_low:.3f}, {r_high:.3f}] | {row['support']} "
+                             f"| {row['precision']:.3f} [{p_low:.3f}, {p_high:.3f}] | {row['predicted']} |")
+        lines.append(f"| {name} | balanced accuracy | {table['balanced_accuracy']:.3f} | | | |")
+    return lines
+
+
 def _card(task: str, meta: dict, metrics: dict) -> str:
     val, robust = metrics["validation"], metrics.get("robust")
     headline = ("top-1 accuracy", "top1_accuracy") if meta["kind"] == "classifier" else ("presence/absence accuracy", "presence_accuracy")
@@ -129,9 +149,14 @@ def _card(task: str, meta: dict, metrics: dict) -> str:
         "", "## Scores", "",
         f"- validation {headline[0]}: {val[headline[1]]:.4f} ({val['images']} images)",
     ]
+    nominal = metrics.get("validation_nominal")
+    if nominal:
+        lines.append(f"- nominal validation (the extra episodes of enrich left out) {headline[0]}: "
+                     f"{nominal[headline[1]]:.4f} ({nominal['images']} images)")
     if robust:
         lines.append(f"- second test set (other camera and noise seeds) {headline[0]}: {robust[headline[1]]:.4f} ({robust['images']} images)")
     lines.append(f"- inference: {metrics['inference_ms_per_image_1_core']} ms per image on one CPU core")
+    lines += _per_mode_lines(meta["kind"], {"validation": val, "second test set": robust})
     if metrics.get("shifts"):
         lines += ["", "## Robustness suite", "",
                   f"The validation episodes through each sensor shift (evaluate.shifts); {headline[0]} with flagged "

@@ -17,6 +17,7 @@ from pipeline.provenance import Provenance
 from schemas.depth import CLASSES_V1, PREPROCESSED_V1
 from stages.models.checkpoint import load_checkpoint, save_checkpoint
 from stages.models.data import PreprocessedDataset
+from stages.models.metrics import classification_scores, wilson
 from stages.models.split import validation_mask
 from stages.models.trainer import flip_horizontally, recalibrate_batch_norm
 from stages.models.zoo import InputSpec, create_model, list_models
@@ -34,6 +35,15 @@ def test_every_registered_model_runs_on_its_input_spec(name):
     assert torch.isfinite(out).all()
     assert out.shape == ((2, 4) if model.kind == "classifier" else (2, 4, 64, 64))
     assert model.input_spec == spec and model.num_classes == 4
+
+
+def test_per_mode_intervals_are_wilson_intervals_of_the_counts():
+    truth = np.array([0] * 90 + [1] * 10)
+    pred = np.array([0] * 88 + [1] * 2 + [1] * 5 + [0] * 5)
+    row = classification_scores(truth, pred, ["success", "rare"])["per_mode"]["rare"]
+    assert (row["support"], row["predicted"], row["recall"]) == (10, 7, 0.5)
+    assert row["recall_interval"] == [round(v, 4) for v in wilson(5, 10)] == [0.2366, 0.7634]
+    assert row["precision_interval"] == [round(v, 4) for v in wilson(5, 7)]
 
 
 def test_unknown_model_suggests_names():
@@ -116,7 +126,7 @@ def test_dataset_reads_images_and_pixel_targets(synthetic_root):
 
 @pytest.mark.parametrize(("task", "key", "floor"), [("cuboid_placement_single", "top1_accuracy", 0.95),
                                                      ("cuboid_placement", "presence_accuracy", 0.9)])
-def test_train_and_evaluate_stages(synthetic_root, outcome, task, key, floor):
+def test_train_and_evaluate_stages(synthetic_root, outcome, capsys, monkeypatch, task, key, floor):
     common = ["--root", synthetic_root, "--set", "train.epochs=10", "--set", "train.validation_share=0.2", "--set", "train.threads=1",
               "--set", "train.learning_rate=0.01", "--set", "train.batch_size=32",
               "--set", "train.device=cpu"]
@@ -132,6 +142,16 @@ def test_train_and_evaluate_stages(synthetic_root, outcome, task, key, floor):
     assert 0 < metrics["inference_ms_per_image_1_core"] < 1000
     card = (synthetic_root / "models" / task / "MODEL_CARD.md").read_text()
     assert "inference" in card and payload["model_name"] in card
+    per_mode = (metrics["validation"] if key == "top1_accuracy" else metrics["validation"]["pixels"])["per_mode"]
+    for mode, row in per_mode.items():
+        if row["support"]:
+            low, high = row["recall_interval"]
+            assert low <= row["recall"] <= high, mode
+            assert f"| validation | {mode} | {row['recall']:.3f} [{low:.3f}, {high:.3f}] | {row['support']} |" in card
+    monkeypatch.setenv("COLUMNS", "200")
+    capsys.readouterr()
+    assert outcome("scores", "--root", synthetic_root, "--task", task, "--per-mode") == 0
+    assert "recall [95 %]" in capsys.readouterr().out
     assert (synthetic_root / "models" / task / "confusion.csv").read_text().startswith("actual,predicted,count")
 
 
