@@ -122,7 +122,7 @@ tasks:
       model: cnn_small       # one judged cuboid per image: a classifier
       model_kwargs: {}
       channels: null
-      epochs: 6
+      epochs: 12             # with the extra episodes of enrich (docs/enrich.md)
       aux_features: []
   clutter_placement:         # SPEC A2 / thesis sec. 4.5: the mustard bottle released into a cluttered YCB bin
     episodes: 5000

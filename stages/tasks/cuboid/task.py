@@ -286,4 +286,4 @@ def _make_cuboid_task(name: str, doc: str, **defaults) -> Task:
 TASKS.add("cuboid_placement", _make_cuboid_task("cuboid_placement", "1 to 5 cuboids dropped towards a container (SPEC A1)"))
 TASKS.add("cuboid_placement_single", _make_cuboid_task(
     "cuboid_placement_single", "one cuboid dropped towards a container", episodes=5000, n_objects=(1, 1),
-    train={"model": "cnn_small", "epochs": 6}))
+    train={"model": "cnn_small", "epochs": 12}))
