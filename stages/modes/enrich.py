@@ -191,19 +191,15 @@ def run(ctx: StageContext) -> dict[str, Any]:
             shard_index += len(mcaps)
             extra += len(kept)
             feats = task.extract_features(ep, ob, ctx.params.features.bounds_tolerance_m)
-            modes_table = _judge(task, feats, z_nominal, z_modes, eps, catalogue)
-            val_of = dict(zip([ENRICHED_FIRST_EPISODE + k for k, _ in kept], validation_mask(
-                np.array([ENRICHED_FIRST_EPISODE + k for k, _ in kept]), train.validation_share, train.split_seed,
-                p.validation_share).tolist()))
-            placements.add(proposal.as_matrix(
-                [proposal.drawn_values(task, ctx.task_params, sim.seed, stream(ctx.task), e - ENRICHED_FIRST_EPISODE)[o]
-                 for e, o in zip(modes_table.column("episode").to_pylist(), modes_table.column("object").to_pylist())],
-                columns), modes_table.column("mode").to_pylist(),
-                [val_of[e] for e in modes_table.column("episode").to_pylist()])
+            modes_table = _judge(feats, z_nominal, z_modes, eps, catalogue)
+            ids = np.array([ENRICHED_FIRST_EPISODE + k for k, _ in kept])
+            val_of = dict(zip(ids.tolist(), validation_mask(ids, train.validation_share, train.split_seed,
+                                                            p.validation_share).tolist()))
+            _add_extra(ctx, placements, modes_table, columns, val_of)
             tables.append((ep, ob, feats, modes_table, _proposal_table(kept, mean_a, len(rounds) - 1, val_of)))
         summary = summarise(ctx.task, p, needed, placements, nominal_share, tables, rounds, len(nominal))
         short = [m for m, row in summary["modes"].items() if not row["reached"]]
-        if short and p.strict:
+        if short and p.strict:  # raised inside staged_dir: nothing is written
             raise StageError(f"enrich.strict: mode(s) {', '.join(short)} missed their minimum within "
                              f"enrich.max_episodes = {p.max_episodes}: " + "; ".join(
                                  f"{m} {summary['modes'][m]['train']} training, {summary['modes'][m]['validation']} "
@@ -218,6 +214,16 @@ def run(ctx: StageContext) -> dict[str, Any]:
         result["short of the minimum"] = ", ".join(short)
     result["written to"] = str(paths.enriched_dir)
     return result
+
+
+def _add_extra(ctx: StageContext, placements: Placements, modes_table: pa.Table, columns: list[str],
+               val_of: dict[int, bool]) -> None:
+    """Add a round's judged extra placements: their drawn values (drawn again from their seeds), modes and sides."""
+    task, seed = TASKS.get(ctx.task), ctx.params.simulate.seed
+    keys = list(zip(modes_table.column("episode").to_pylist(), modes_table.column("object").to_pylist()))
+    rows = [proposal.drawn_values(task, ctx.task_params, seed, stream(ctx.task), e - ENRICHED_FIRST_EPISODE)[o]
+            for e, o in keys]
+    placements.add(proposal.as_matrix(rows, columns), modes_table.column("mode").to_pylist(), [val_of[e] for e, _ in keys])
 
 
 def _need(p: EnrichParams) -> float:
@@ -240,7 +246,7 @@ def _nominal_failures(features: pa.Table, nominal: pa.Table, catalogue: dict) ->
     return z, modes, eps
 
 
-def _judge(task, feats: pa.Table, z_nominal: np.ndarray, z_modes: list[str], eps: float, catalogue: dict) -> pa.Table:
+def _judge(feats: pa.Table, z_nominal: np.ndarray, z_modes: list[str], eps: float, catalogue: dict) -> pa.Table:
     """The modes table of extra placements: ``success``, or the nominal mode within eps, or ``noise``."""
     success = feats.column("success").to_pylist()
     columns = catalogue["features"]
