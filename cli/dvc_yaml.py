@@ -4,7 +4,7 @@ Every stage of ``dvc.yaml`` comes from a :class:`pipeline.stage.DvcStage` of a
 :class:`pipeline.stage.StageSpec` (:mod:`stages.catalogue`): its command is ``outcome run``,
 its params and outs are the declared ones, and its deps are the declared data and assets
 followed by the project code the stage's module imports, directly or not
-(:mod:`cli.code_deps`): each module of the stage families, and the framework, schema,
+(:mod:`pipeline.code_deps`): each module of the stage families, and the framework, schema,
 task and library folders as a whole (:data:`WHOLE`). A change to any of that code
 reruns the stage; a change to a module it does not import does not. ``{task}`` and ``{variant}`` become DVC's ``${item}``, ``${item.task}``
 and ``${key}``.
@@ -21,7 +21,7 @@ from rich.console import Console
 from ruamel.yaml import YAML
 from ruamel.yaml.comments import CommentedMap, CommentedSeq
 
-from cli.code_deps import closure_files, covering
+from pipeline.code_deps import closure_files, covering
 from pipeline.stage import DvcStage, Output, StageSpec
 from stages.catalogue import SPECS, tasks_of_kind
 

@@ -14,7 +14,7 @@ from rich.console import Console
 from rich.table import Table
 from rich.text import Text
 
-from cli.code_deps import PROJECT_PACKAGES
+from pipeline.code_deps import PROJECT_PACKAGES
 from pipeline.errors import FactoryError
 from pipeline.locks import output_locks
 from pipeline.params import ParamsView

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from cli.code_deps import PROJECT_PACKAGES, module_file
+from pipeline.code_deps import PROJECT_PACKAGES, module_file
 from pipeline.registry import Registry
 from pipeline.stage import DvcStage, StageSpec, catalogue
 from stages import catalogue as stage_catalogue
@@ -220,7 +220,7 @@ def test_the_readme_layout_is_the_tree():
 def test_a_modules_code_deps_are_what_importing_it_loads(module):
     """The code deps found by reading the source (the discovered task packages included) are
     the project files a fresh interpreter loads when it imports the stage's module."""
-    from cli.code_deps import closure_files
+    from pipeline.code_deps import closure_files
 
     code = (f"import sys, {module}; print('\\n'.join(sorted(m.__file__ for m in list(sys.modules.values()) "
             f"if getattr(m, '__file__', None) and m.__name__.split('.')[0] in {PROJECT_PACKAGES!r})))")

@@ -24,11 +24,14 @@ from pipeline.atomic import staged_dir, write_bytes_atomic
 from pipeline.errors import StageError
 from pipeline.params import params_hash
 from pipeline.provenance import Provenance
-from pipeline.runner import make_shards, run_shards
+from pipeline.restamp import restamp_mcap
+from pipeline.runner import make_shards
+from pipeline.shard_store import ShardStore, bytes_table, run_with_store, shard_key, table_bytes
 from pipeline.stage import StageContext
 from stages.placement.params import SimulateParams
 from stages.tasks import TASKS
 from stages.tasks.episodes import simulate_shard
+from stages.tasks.ycb import assets_digest
 
 STAGE = "simulate"
 
@@ -48,11 +51,26 @@ def run(ctx: StageContext) -> dict[str, Any]:
         simulate_shard, task_name=ctx.task, task_params_=tparams, seed=sim.seed, physics=sim.physics,
         provenance=provenance,
     )
+    # A shard is a function of the task's scene (its episode count aside), simulate's content
+    # params, the assets and its episode range (seeded per episode): growing the count keeps it.
+    scene = {k: v for k, v in tparams.scene().items() if k != "episodes"}
+    keys = {s.index: shard_key(STAGE, simulate_shard.__module__, s, task=ctx.task, scene=scene,
+                               simulate=sim.content_fields(), assets=assets_digest(tparams)) for s in shards}
+    store = ShardStore.of(ctx.root, STAGE)
+
+    def unpack(files: dict[str, bytes]) -> tuple[pa.Table, pa.Table, bytes]:
+        mcap = restamp_mcap(files["trajectories.mcap"], task.trajectory_profile, provenance)
+        return bytes_table(files["episodes.arrow"]), bytes_table(files["objects.arrow"]), mcap
+
+    def pack(result: tuple[pa.Table, pa.Table, bytes]) -> dict[str, bytes]:
+        return {"episodes.arrow": table_bytes(result[0]), "objects.arrow": table_bytes(result[1]),
+                "trajectories.mcap": result[2]}
+
     episodes: dict[int, pa.Table] = {}
     objects: dict[int, pa.Table] = {}
     with staged_dir(paths.episodes_dir, episodes=range(tparams.episodes)) as out:
-        for shard, (shard_episodes, shard_objects, mcap) in run_shards(
-            work, shards, ctx.runner, f"simulate {ctx.task}", ctx.console
+        for shard, (shard_episodes, shard_objects, mcap) in run_with_store(
+            work, shards, keys, store, pack, unpack, ctx.runner, f"simulate {ctx.task}", ctx.console
         ):
             write_bytes_atomic(out / paths.shard(shard.index).name, mcap)
             episodes[shard.index], objects[shard.index] = shard_episodes, shard_objects
@@ -72,6 +90,7 @@ def run(ctx: StageContext) -> dict[str, Any]:
         "objects": len(object_table),
         **{f"status {status}": n for status, n in sorted(statuses.items())},
         "shards": len(shards),
+        **store.summary(),
         "written to": str(paths.episodes_dir),
     }
 

@@ -26,12 +26,14 @@ import functools
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
 
 from pipeline.errors import InputError
 from pipeline.paths import relative_base
+from pipeline.provenance import file_digest
 
 DEFAULT_ASSETS_DIR = "assets/ycb"
 ASSETS_DIR_DOC = "folder of YCB object folders (meta.json + collision_NN.obj); relative: to the project root"
@@ -192,3 +194,10 @@ def add_box_body(parent: mujoco.MjsBody, asset: YcbAsset, body_name: str, fricti
                   pos=asset.box_pos_m.tolist(), quat=asset.box_quat_wxyz.tolist(),
                   density=asset.mass_kg / float(np.prod(2 * half)), friction=[friction, 0.005, 0.0001], rgba=list(rgba))
     return body
+
+
+def assets_digest(task_params: Any) -> str | None:
+    """sha256 of the files of a task's ``assets_dir`` (None: a task without one), for the keys
+    of the shard store (:mod:`pipeline.shard_store`): new meshes make new shards."""
+    setting = getattr(task_params, "assets_dir", None)
+    return None if setting is None else file_digest(resolve_assets_dir(setting))
