@@ -17,6 +17,7 @@ but the provenance is a function of the shard's key.
 
 from __future__ import annotations
 
+import hashlib
 import io
 
 import pyarrow as pa
@@ -85,3 +86,20 @@ def restamp_mcap(data: bytes, profile: McapProfile, provenance: Provenance,
         raise SchemaError("not a whole MCAP file (no data end record)")
     writer.finish()
     return out.getvalue()
+
+
+def parquet_content_digest(data: bytes) -> str:
+    """sha256 of a Parquet file's data pages and row-group layout: what :func:`restamp_parquet`
+    keeps, so the same for a file whatever provenance it carries.
+
+    Raises:
+        SchemaError: ``data`` is not a Parquet file.
+    """
+    if len(data) < 12 or data[:4] != PARQUET_MAGIC or data[-4:] != PARQUET_MAGIC:
+        raise SchemaError("not a Parquet file (no PAR1 magic at both ends)")
+    footer = int.from_bytes(data[-8:-4], "little")
+    meta = pq.read_metadata(pa.BufferReader(data))
+    layout = [meta.num_rows, [meta.row_group(i).num_rows for i in range(meta.num_row_groups)]]
+    digest = hashlib.sha256(data[: len(data) - 8 - footer])
+    digest.update(repr(layout).encode())
+    return digest.hexdigest()

@@ -44,7 +44,8 @@ from pipeline.errors import ConfigError, InputError, SchemaError
 from pipeline.manifest import check_listed_file, folder_manifest
 from pipeline.params import params_hash
 from pipeline.provenance import Provenance, file_digest
-from pipeline.runner import Shard, episode_rng, run_shards
+from pipeline.runner import Shard, episode_rng
+from pipeline.shard_store import ShardStore, run_with_store
 from pipeline.stage import StageContext
 from schemas.depth import (
     CLASS_BACKGROUND,
@@ -76,6 +77,7 @@ from stages.depth.shifts import ContainerPoseShift, IntrinsicsShift, believed_bo
 from stages.depth.sobel import NEEDS_BEFORE, SOBEL_INPUT, network_channels
 from stages.imaging.depth_mcap import parquet_bytes, worker_setup
 from stages.imaging.params import BeliefRandomiseParams, PreprocessParams
+from stages.imaging.reuse import depth_keys, pack_inputs, unpack_inputs
 from stages.imaging.targets import placement_modes
 from stages.tasks import TASKS
 
@@ -355,9 +357,12 @@ def preprocess_from(ctx: StageContext, depth_dir: Path, out_dir: Path, prep: Pre
     flags: Counter = Counter()
     images = labelled = 0
     valid: list[float] = []
+    store = ShardStore.of(ctx.root, ctx.stage)
+    keys = depth_keys(ctx, shards, __name__, prep=prep, class_names=class_names, params=hashed)
     with staged_dir(out_dir) as out:
         label = f"{stage} {ctx.task}" + (f" {out_dir.name}" if stage != STAGE else "")
-        for shard, (data, counts) in run_shards(work, shards, ctx.runner, label, ctx.console):
+        for shard, (data, counts) in run_with_store(work, shards, keys, store, pack_inputs, functools.partial(
+                unpack_inputs, provenance=provenance), ctx.runner, label, ctx.console):
             write_bytes_atomic(out / f"shard-{shard.index:05d}.parquet", data)
             flags.update(counts["flags"])
             images += counts["images"]
@@ -379,6 +384,7 @@ def preprocess_from(ctx: StageContext, depth_dir: Path, out_dir: Path, prep: Pre
         "valid-pixel share in the crops": round(float(np.mean(valid)), 4) if valid else 0.0,
         "input": f"{len(channels)} x {bitmap.output_px[0]} x {bitmap.output_px[1]} float32 "
                  f"({','.join(channels)})",
+        **store.summary(),
         "written to": str(out_dir),
     }
 

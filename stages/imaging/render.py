@@ -38,7 +38,8 @@ from pipeline.atomic import staged_dir, write_bytes_atomic
 from pipeline.errors import InputError
 from pipeline.params import params_hash
 from pipeline.provenance import Provenance, file_digest
-from pipeline.runner import Shard, episode_rng, make_shards, run_shards
+from pipeline.runner import Shard, episode_rng, make_shards
+from pipeline.shard_store import ShardStore, run_with_store
 from pipeline.stage import StageContext
 from schemas.depth import (
     FLAG_CAMERA_INSIDE,
@@ -58,6 +59,7 @@ from stages.depth.viewpoint import CameraPose, Viewpoint, ViewpointParams, geom_
 from stages.imaging.depth_mcap import FrameView, frames_shard, parquet_bytes, worker_setup
 from stages.imaging.measurement import Measurement, draw_measurement, measure
 from stages.imaging.params import RenderParams
+from stages.imaging.reuse import frame_keys, pack_frames, unpack_frames
 from stages.tasks import TASKS
 from stages.tasks.base import RenderScene, Task
 from stages.tasks.physics import pose_at_rest
@@ -326,14 +328,18 @@ def render_into(ctx: StageContext, params: RenderParams, out_dir, keep_episodes=
     own = ctx.task_params.render
     work = functools.partial(render_shard, task_name=ctx.task, params=params, camera=TaskCamera.of(params, own, ctx.task),
                              physics=ctx.params.simulate.physics, seed=ctx.params.simulate.seed, provenance=provenance)
+    store = ShardStore.of(ctx.root, ctx.stage)
     summaries: dict[int, pa.Table] = {}
     rendered = [row["episode"] for shard in shards for row in shard.episode_rows]
     with staged_dir(out_dir, episodes=rendered) as out:
-        for shard, (frames, mcap, summary) in run_shards(work, shards, ctx.runner, f"render {ctx.task}", ctx.console):
+        for shard, (frames, mcap, summary) in run_with_store(
+            work, shards, frame_keys(ctx, params, shards, __name__), store, pack_frames,
+            functools.partial(unpack_frames, provenance=provenance), ctx.runner, f"render {ctx.task}", ctx.console,
+        ):
             write_bytes_atomic(out / f"frames-{shard.index:05d}.parquet", frames)
             write_bytes_atomic(out / f"frames-{shard.index:05d}.mcap", mcap)
             summaries[shard.index] = summary
-    return summarise(summaries, n_episodes, len(shards), out_dir)
+    return {**summarise(summaries, n_episodes, len(shards), out_dir), **store.summary()}
 
 
 def summarise(tables: dict[int, pa.Table], n_episodes: int, n_shards: int, out_dir) -> dict[str, Any]:

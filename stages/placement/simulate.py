@@ -55,7 +55,7 @@ def run(ctx: StageContext) -> dict[str, Any]:
     # params, the assets and its episode range (seeded per episode): growing the count keeps it.
     scene = {k: v for k, v in tparams.scene().items() if k != "episodes"}
     keys = {s.index: shard_key(STAGE, simulate_shard.__module__, s, task=ctx.task, scene=scene,
-                               simulate=sim.content_fields(), assets=assets_digest(tparams)) for s in shards}
+                               simulate=sim.content_fields(), assets=assets_digest(getattr(tparams, "assets_dir", None))) for s in shards}
     store = ShardStore.of(ctx.root, STAGE)
 
     def unpack(files: dict[str, bytes]) -> tuple[pa.Table, pa.Table, bytes]:

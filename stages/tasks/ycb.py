@@ -26,7 +26,6 @@ import functools
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import mujoco
 import numpy as np
@@ -196,8 +195,7 @@ def add_box_body(parent: mujoco.MjsBody, asset: YcbAsset, body_name: str, fricti
     return body
 
 
-def assets_digest(task_params: Any) -> str | None:
-    """sha256 of the files of a task's ``assets_dir`` (None: a task without one), for the keys
+def assets_digest(setting: str | Path | None) -> str | None:
+    """sha256 of the files of an ``assets_dir`` setting's folder (None: no setting), for the keys
     of the shard store (:mod:`pipeline.shard_store`): new meshes make new shards."""
-    setting = getattr(task_params, "assets_dir", None)
     return None if setting is None else file_digest(resolve_assets_dir(setting))
