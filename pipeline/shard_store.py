@@ -137,6 +137,7 @@ class ShardStore:
         stage: The stage (and the name of its folder).
         reused, computed: Shards of this run taken from the store and made anew.
         rejected: One line per entry found bad (its path and why), recomputed and replaced.
+        unwritable: Why the store could not be written, once it could not (then it is not tried again).
     """
 
     folder: Path | None
@@ -144,6 +145,7 @@ class ShardStore:
     reused: int = 0
     computed: int = 0
     rejected: list[str] = field(default_factory=list)
+    unwritable: str = ""
 
     @classmethod
     def of(cls, root: Path, stage: str) -> ShardStore:
@@ -178,10 +180,13 @@ class ShardStore:
 
     def save(self, key: str, files: Mapping[str, bytes]) -> None:
         """Store ``files`` under ``key``, atomically (no-op without a store)."""
-        if self.folder is None:
+        if self.folder is None or self.unwritable:
             return
-        self.folder.mkdir(parents=True, exist_ok=True)
-        write_bytes_atomic(self.path(key), _pack(files, self.stage, key))
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            write_bytes_atomic(self.path(key), _pack(files, self.stage, key))
+        except OSError as error:  # a full or read-only store costs later runs their reuse, not this run
+            self.unwritable = f"{self.folder}: not written ({error}); the next run recomputes these shards"
 
     def remove_leftovers(self) -> None:
         """Delete the temporary entries of runs that died while writing them."""
@@ -197,6 +202,8 @@ class ShardStore:
         lines: dict[str, Any] = {"shards reused": self.reused, "shards computed": self.computed}
         if self.folder is None:
             lines["shard store"] = f"off (${STORE_ENV})"
+        if self.unwritable:
+            lines["shard store"] = self.unwritable
         for i, line in enumerate(self.rejected):
             lines[f"shard store rejected {i + 1}"] = line
         return lines
