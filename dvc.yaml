@@ -208,6 +208,7 @@ stages:
         - stages/imaging/measurement.py
         - stages/imaging/params.py
         - stages/imaging/render.py
+        - stages/imaging/reuse.py
         - stages/stiction
         - stages/tasks
       params:
@@ -235,6 +236,7 @@ stages:
         - stages/imaging/depth_mcap.py
         - stages/imaging/params.py
         - stages/imaging/preprocess.py
+        - stages/imaging/reuse.py
         - stages/imaging/targets.py
         - stages/stiction
         - stages/tasks
@@ -315,6 +317,7 @@ stages:
         - stages/imaging/params.py
         - stages/imaging/preprocess.py
         - stages/imaging/render.py
+        - stages/imaging/reuse.py
         - stages/imaging/suite.py
         - stages/imaging/targets.py
         - stages/models
@@ -351,6 +354,7 @@ stages:
         - stages/imaging/params.py
         - stages/imaging/preprocess.py
         - stages/imaging/render.py
+        - stages/imaging/reuse.py
         - stages/imaging/suite.py
         - stages/imaging/targets.py
         - stages/models

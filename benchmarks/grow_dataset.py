@@ -3,7 +3,8 @@
 In a temporary folder, one project root builds ``simulate``, ``features``, ``render`` and
 ``preprocess`` of a task at N episodes, then grows to 2N (``tasks.<task>.episodes`` raised,
 the same stages run again, reusing the stored shards); a second root builds the same stages
-at 2N from nothing. Each stage is ``outcome run`` in a process of its own with its own
+at 2N from nothing, each of its stages run right after the grown one's (so both sides meet
+the same load on the machine). Each stage is ``outcome run`` in a process of its own with its own
 LocalCluster, as ``dvc repro`` runs it. Every file of the two datasets (manifests included)
 is compared byte for byte. The last line of output is one JSON object: the wall times, the
 ratio grow / fresh, the shards each stage reused and computed, and whether the bytes agree.
@@ -25,29 +26,26 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from harness import machine, write_params  # noqa: E402
+from harness import machine, write_params
 
 STAGES = ("simulate", "features", "render", "preprocess")
 OUTCOME = Path(sys.executable).parent / "outcome"
 
 
-def run_stages(root: Path, task: str, workers: int) -> dict[str, dict]:
-    """Run :data:`STAGES` in ``root``: each stage's wall time (s) and its store counts."""
-    done = {}
-    for stage in STAGES:
-        started = time.perf_counter()
-        result = subprocess.run([str(OUTCOME), "run", stage, "--task", task, "--root", str(root),
-                                 "--workers", str(workers)], capture_output=True, text=True,
-                                env={**os.environ, "COLUMNS": "200"})
-        if result.returncode != 0:
-            raise SystemExit(f"outcome run {stage} failed in {root}:\n{result.stdout}{result.stderr}")
-        figures = {"s": round(time.perf_counter() - started, 2)}
-        for line in (result.stdout + result.stderr).splitlines():
-            cells = [c.strip() for c in line.split("│") if c.strip()]
-            if len(cells) == 2 and cells[0] in ("shards reused", "shards computed"):
-                figures[cells[0].split()[1]] = int(cells[1])
-        done[stage] = figures
-    return done
+def run_stage(root: Path, task: str, workers: int, stage: str) -> dict[str, float]:
+    """Run ``stage`` in ``root``: its wall time (s) and its store counts."""
+    started = time.perf_counter()
+    result = subprocess.run([str(OUTCOME), "run", stage, "--task", task, "--root", str(root),
+                             "--workers", str(workers)], check=False, capture_output=True, text=True,
+                            env={**os.environ, "COLUMNS": "200"})
+    if result.returncode != 0:
+        raise SystemExit(f"outcome run {stage} failed in {root}:\n{result.stdout}{result.stderr}")
+    figures = {"s": round(time.perf_counter() - started, 2)}
+    for line in (result.stdout + result.stderr).splitlines():
+        cells = [c.strip() for c in line.split("│") if c.strip()]
+        if len(cells) == 2 and cells[0] in ("shards reused", "shards computed"):
+            figures[cells[0].split()[1]] = int(cells[1])
+    return figures
 
 
 def files(root: Path, task: str) -> dict[str, str]:
@@ -68,10 +66,12 @@ def main() -> None:
         for root, episodes in ((grown, args.episodes), (fresh, 2 * args.episodes)):
             root.mkdir()
             write_params(root, args.task, episodes)
-        first = run_stages(grown, args.task, args.workers)
+        first = {stage: run_stage(grown, args.task, args.workers, stage) for stage in STAGES}
         write_params(grown, args.task, 2 * args.episodes)
-        grow = run_stages(grown, args.task, args.workers)
-        built = run_stages(fresh, args.task, args.workers)
+        grow, built = {}, {}
+        for stage in STAGES:  # side by side, stage after stage: both sides see the same load on the machine
+            grow[stage] = run_stage(grown, args.task, args.workers, stage)
+            built[stage] = run_stage(fresh, args.task, args.workers, stage)
         ours, theirs = files(grown, args.task), files(fresh, args.task)
     total = {name: round(sum(s["s"] for s in run.values()), 1) for name, run in
              (("first_s", first), ("grow_s", grow), ("fresh_s", built))}

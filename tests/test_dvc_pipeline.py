@@ -83,6 +83,17 @@ def test_dvc_repro_builds_the_pipeline_from_params(tmp_path):
     assert "no problems" in verified.stderr
     again = _dvc(tmp_path, "repro")
     assert again.returncode == 0 and "didn't change" in again.stdout
+    # Only train.* changed (its split aside, which picks the validation episodes that enrich and the
+    # robust test sets draw): no stage that simulates, renders or preprocesses would rerun.
+    kept = (tmp_path / "params.yaml").read_text()
+    params = yaml.safe_load(kept)
+    params["train"].update(learning_rate=0.001, epochs=3, seed=1, batch_size=32, patience=2)
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
+    dry = _dvc(tmp_path, "repro", "--dry")
+    rerun = {line.split("'")[1].split("@")[0] for line in dry.stdout.splitlines() if line.startswith("Running stage '")}
+    assert dry.returncode == 0 and "train" in rerun, dry.stdout + dry.stderr
+    assert not {s for s in rerun if s.startswith(("simulate", "enrich", "render", "preprocess"))}, rerun
+    (tmp_path / "params.yaml").write_text(kept)
     # A parameter change re-runs exactly the stages that depend on it.
     params = yaml.safe_load((tmp_path / "params.yaml").read_text())
     params["features"]["bounds_tolerance_m"] = 0.004
