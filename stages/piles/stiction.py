@@ -41,7 +41,8 @@ from pipeline.artefacts import read_parquet, write_parquet
 from pipeline.errors import ConfigError, InputError, StageError
 from pipeline.params import params_hash
 from pipeline.provenance import Provenance, file_digest
-from pipeline.runner import Shard, episode_rng, make_shards, run_shards
+from pipeline.runner import Shard, episode_rng, make_shards
+from pipeline.shard_store import ShardStore, bytes_table, run_with_store, shard_key, table_bytes
 from pipeline.stage import StageContext
 from schemas.piles import PILE_OBJECTS_V1
 from schemas.stiction import CHECKED_PULLS, STICTION_V2
@@ -206,6 +207,14 @@ def pile_task(name: str, stage: str, what: str):
     return task
 
 
+def _pack(rows: list[dict[str, Any]]) -> dict[str, bytes]:
+    return {"labels.arrow": table_bytes(pa.Table.from_pylist(rows, schema=STICTION_V2.arrow()))}
+
+
+def _unpack(files: dict[str, bytes]) -> list[dict[str, Any]]:
+    return bytes_table(files["labels.arrow"]).to_pylist()
+
+
 def run(ctx: StageContext) -> dict[str, Any]:
     task = pile_task(ctx.task, STAGE, "labels")
     params: StictionParams = ctx.params.stiction
@@ -219,15 +228,21 @@ def run(ctx: StageContext) -> dict[str, Any]:
     shards = make_shards(len(piles), params.shard_piles)
     # Dask's statistical profiler walks every worker's stack 100 times a second, a noticeable
     # share of this CPU-bound stage. Off for the clusters started here (an external one keeps its own).
+    # A shard's labels are a function of its piles' rows, the params (the shard size aside), the physics and the code.
+    content = params.model_dump(mode="json", exclude={"shard_piles"})
+    keys = {s.index: shard_key(STAGE, label_shard.__module__, s, task=ctx.task, piles=piles[s.start:s.stop],
+                               stiction=content, physics=physics) for s in shards}
+    store = ShardStore.of(ctx.root, STAGE)
     with dask.config.set({"distributed.worker.profile.enabled": False}):
-        for shard, rows in run_shards(work, shards, ctx.runner, f"stiction {ctx.task}", ctx.console):
+        for shard, rows in run_with_store(work, shards, keys, store, _pack, _unpack, ctx.runner,
+                                          f"stiction {ctx.task}", ctx.console):
             results[shard.index] = rows
     table = pa.Table.from_pylist([r for i in sorted(results) for r in results[i]], schema=STICTION_V2.arrow())
     provenance = Provenance(
         schema="", schema_version=0, stage=STAGE,
-        params_hash=params_hash(params.model_dump(mode="json", exclude={"shard_piles"}), physics),
+        params_hash=params_hash(content, physics),
         inputs={str(p.relative_to(ctx.root)): file_digest(p) for p in (paths.episodes_table, paths.objects_table)},
     )
     out = write_parquet(ctx.paths.stiction_table, table, STICTION_V2, provenance)
-    return {**summarise(table), "written to": str(out)}
+    return {**summarise(table), **store.summary(), "written to": str(out)}
 
