@@ -99,8 +99,17 @@ def canonical(value: Any) -> Any:
 
 
 def digest(value: Any) -> str:
-    """sha256 of :func:`canonical` ``(value)``."""
-    return hashlib.sha256(json.dumps(canonical(value), separators=(",", ":")).encode()).hexdigest()
+    """sha256 of ``value`` as JSON: plain data (table rows) through the C encoder, floats by
+    their shortest exact form, everything else as :func:`canonical` makes it.
+
+    Raises:
+        TypeError: A value :func:`canonical` cannot hash.
+    """
+    try:
+        text = json.dumps(value, sort_keys=True, separators=(",", ":"), default=canonical)
+    except TypeError:  # a mapping with keys of mixed types, which JSON cannot sort
+        text = json.dumps(canonical(value), separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 @functools.cache
