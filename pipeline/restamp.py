@@ -38,6 +38,13 @@ PARQUET_MAGIC = b"PAR1"
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
+def _footer_start(data: bytes) -> int:
+    """Where a Parquet file's footer begins: every byte before it is a page (or the head magic)."""
+    if len(data) < 12 or data[:4] != PARQUET_MAGIC or data[-4:] != PARQUET_MAGIC:
+        raise SchemaError("not a Parquet file (no PAR1 magic at both ends)")
+    return len(data) - 8 - int.from_bytes(data[-8:-4], "little")
+
+
 def restamp_parquet(data: bytes, schema: TableSchema, provenance: Provenance) -> bytes:
     """``data`` (a Parquet file of ``schema`` written by :func:`pipeline.artefacts.write_parquet`
     or :func:`stages.imaging.depth_mcap.parquet_bytes`) stamped with ``provenance`` instead.
@@ -45,10 +52,7 @@ def restamp_parquet(data: bytes, schema: TableSchema, provenance: Provenance) ->
     Raises:
         SchemaError: ``data`` is not a Parquet file.
     """
-    if len(data) < 12 or data[:4] != PARQUET_MAGIC or data[-4:] != PARQUET_MAGIC:
-        raise SchemaError("not a Parquet file (no PAR1 magic at both ends)")
-    footer = int.from_bytes(data[-8:-4], "little")
-    pages = data[: len(data) - 8 - footer]
+    pages = data[:_footer_start(data)]
     stamped = provenance.for_schema(schema.name, schema.version)
     arrow = schema.arrow().with_metadata({METADATA_KEY: stamped.to_json()})
     sink = io.BytesIO()
@@ -155,11 +159,9 @@ def parquet_content_digest(data: bytes) -> str:
     Raises:
         SchemaError: ``data`` is not a Parquet file.
     """
-    if len(data) < 12 or data[:4] != PARQUET_MAGIC or data[-4:] != PARQUET_MAGIC:
-        raise SchemaError("not a Parquet file (no PAR1 magic at both ends)")
-    footer = int.from_bytes(data[-8:-4], "little")
+    pages = _footer_start(data)
     meta = pq.read_metadata(pa.BufferReader(data))
     layout = [meta.num_rows, [meta.row_group(i).num_rows for i in range(meta.num_row_groups)]]
-    digest = hashlib.sha256(data[: len(data) - 8 - footer])
+    digest = hashlib.sha256(memoryview(data)[:pages])
     digest.update(repr(layout).encode())
     return digest.hexdigest()
