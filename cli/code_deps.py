@@ -18,7 +18,7 @@ import ast
 from functools import cache
 from pathlib import Path
 
-PROJECT_PACKAGES = ("cli", "pipeline", "schemas", "stages")
+from pipeline.worker_probe import PROJECT_PACKAGES
 
 
 def module_file(root: Path, module: str) -> Path | None:

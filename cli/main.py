@@ -1,6 +1,6 @@
 """The ``outcome`` command line.
 
-``outcome run STAGE --task TASK [--set KEY=VALUE ...] [--workers N] [--scheduler ADDRESS] [--root DIR]``
+``outcome run STAGE --task TASK [--set KEY=VALUE ...] [--workers N] [--scheduler ADDRESS | --cluster slurm] [--root DIR]``
 runs one stage (``dvc.yaml``'s commands are this same command); ``outcome show PATH``
 prints an artefact's schema, provenance and row counts; ``outcome verify PATH|--all`` reads
 every byte of the artefacts and checks manifests, checksums and provenance; ``outcome list`` the registered
@@ -24,6 +24,7 @@ from pathlib import Path
 from rich.console import Console
 from rich.text import Text
 
+from pipeline.clusters import CLUSTERS
 from pipeline.errors import FactoryError
 from pipeline.paths import find_root
 from pipeline.runner import NO_WORKERS_TIMEOUT_ENV, NO_WORKERS_TIMEOUT_S, SCHEDULER_ENV
@@ -97,6 +98,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--scheduler", default=None, metavar="ADDRESS",
                      help=f"run on an existing dask.distributed scheduler, tcp://HOST:PORT (default: ${SCHEDULER_ENV}, "
                           "else a local cluster)")
+    run.add_argument("--cluster", default=None, choices=CLUSTERS,
+                     help="start the workers as batch jobs: slurm (dask-jobqueue; --workers N jobs, default 1; "
+                          "job settings from dask's jobqueue.slurm configuration)")
     run.add_argument("--no-workers-timeout", type=float, default=None, metavar="SECONDS",
                      help=f"fail when the cluster has had no worker for SECONDS (default: ${NO_WORKERS_TIMEOUT_ENV}, "
                           f"else {NO_WORKERS_TIMEOUT_S:g})")

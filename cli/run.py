@@ -15,6 +15,7 @@ from rich.table import Table
 from rich.text import Text
 
 from cli.code_deps import PROJECT_PACKAGES
+from pipeline.clusters import check_cluster
 from pipeline.errors import FactoryError
 from pipeline.locks import output_locks
 from pipeline.params import ParamsView
@@ -90,11 +91,12 @@ def run_stage(args: argparse.Namespace, console: Console) -> None:
     if args.task:
         task_params(params, args.task)
     source = variant_source(spec, params, args.variant, args.task)
-    runner = RunnerOptions(workers=args.workers, scheduler=args.scheduler,
-                           no_workers_timeout_s=args.no_workers_timeout)
-    # A bad --workers, scheduler address or --no-workers-timeout fails here, before any work.
+    folders = TASKS.get(args.task).shipped_folders(task_params(params, args.task)) if args.task else ()
+    runner = RunnerOptions(workers=args.workers, scheduler=args.scheduler, no_workers_timeout_s=args.no_workers_timeout,
+                           folders=folders, cluster=args.cluster)
+    # A bad --workers, scheduler address, --cluster or --no-workers-timeout fails here, before any work.
     runner.resolved_workers()
-    runner.resolved_scheduler()
+    check_cluster(args.cluster, runner.resolved_scheduler(), args.workers)
     runner.resolved_no_workers_timeout()
     dvc = spec.dvc_stage_for(args.task, TASKS.get(args.task).kind if args.task else None, source)
     # The stage sees the params keys its dvc.yaml stage tracks, and no others (a stage that

@@ -3,7 +3,10 @@
 By default a stage starts a :class:`dask.distributed.LocalCluster` of processes, one per
 core and one thread each (MuJoCo and numpy work stay single-threaded). ``--scheduler
 ADDRESS`` or the ``DASK_SCHEDULER_ADDRESS`` environment variable runs the same stage on
-an existing cluster instead. ``--workers 0`` (or ``OUTCOME_WORKERS=0``) runs the shards
+an existing cluster instead, ``--cluster slurm`` one of SLURM jobs (:mod:`pipeline.clusters`).
+Workers need no checkout and no shared file system: the shards carry what they read
+(:mod:`pipeline.shipping`), and every worker's Python, packages and project code are checked
+against this process's before the first shard (:mod:`pipeline.workers`). ``--workers 0`` (or ``OUTCOME_WORKERS=0``) runs the shards
 in this process, for debugging with a plain traceback.
 
 Cluster faults: a scheduler address is checked before any work (``tcp://HOST:PORT``), and
@@ -29,14 +32,15 @@ import time
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Any, Generic, TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from pipeline.errors import ConfigError, StageError
-from pipeline.paths import relative_to
+from pipeline.shipping import ShippedFolder, bundles
+from pipeline.workers import OnWorker, check_workers, local_environment, same_files
 
 R = TypeVar("R")
 
@@ -108,6 +112,8 @@ class RunnerOptions:
     scheduler: str | None = None
     retries: int = 2
     no_workers_timeout_s: float | None = None  # None: $OUTCOME_NO_WORKERS_TIMEOUT, else NO_WORKERS_TIMEOUT_S
+    folders: tuple[ShippedFolder, ...] = ()  # what the shards read from files, shipped to the workers
+    cluster: str | None = None  # a cluster this stage starts through dask-jobqueue: "slurm" (see pipeline.clusters)
 
     def resolved_scheduler(self) -> str | None:
         """The scheduler address (checked), or None for a local cluster or in-process run."""
@@ -172,7 +178,8 @@ def local_cluster(n_workers: int, dashboard_address: str | None = None,
 
 @contextlib.contextmanager
 def dask_client(options: RunnerOptions) -> Iterator[Any]:
-    """A dask client on the configured scheduler, or on a fresh LocalCluster of processes."""
+    """A dask client on the configured scheduler, on a cluster of batch jobs (``options.cluster``)
+    or on a fresh LocalCluster of processes."""
     from distributed import Client
 
     address = options.resolved_scheduler()
@@ -186,6 +193,13 @@ def dask_client(options: RunnerOptions) -> Iterator[Any]:
             yield client
         return
     timeout = options.resolved_no_workers_timeout()
+    if options.cluster:
+        from pipeline.clusters import jobqueue_cluster, wait_for_a_worker
+
+        with jobqueue_cluster(options.cluster, options.workers or 1, timeout) as cluster, Client(cluster) as client:
+            wait_for_a_worker(client, options.cluster, timeout)
+            yield client
+        return
     with local_cluster(options.resolved_workers(), no_workers_timeout_s=timeout) as cluster, Client(cluster) as client:
         yield client
 
@@ -220,7 +234,7 @@ def run_shards(
     total = sum(len(s.episodes) for s in shards)
     with _progress(console) as progress:
         bar = progress.add_task(description, total=total)
-        if options.resolved_scheduler() is None and options.resolved_workers() == 0:
+        if options.resolved_scheduler() is None and not options.cluster and options.resolved_workers() == 0:
             for shard in shards:
                 result = _run_inline(fn, shard, options.retries, failures)
                 progress.advance(bar, len(shard.episodes))
@@ -230,19 +244,6 @@ def run_shards(
             yield from _run_dask(fn, shards, options, failures, lambda n: progress.advance(bar, n))
     if failures:
         raise StageError(f"{len(failures)} shard(s) failed after {options.retries} retries:\n" + "\n".join(failures))
-
-
-@dataclass(frozen=True)
-class InFolder(Generic[R]):
-    """``fn`` with relative settings (a task's ``assets_dir``) taken from ``folder``, the
-    submitting process's working directory, on whichever worker runs it."""
-
-    fn: Callable[[Shard], R]
-    folder: str
-
-    def __call__(self, shard: Shard) -> R:
-        with relative_to(self.folder):
-            return self.fn(shard)
 
 
 _FAILED = object()
@@ -265,14 +266,22 @@ def _run_dask(
     failures: list[str],
     advance: Callable[[int], None],
 ) -> Iterator[tuple[Shard, R]]:
+    shipped = bundles(options.folders)  # a missing folder fails here, before the cluster starts
     with dask_client(options) as client, warnings.catch_warnings():
         # Some shards carry their input bytes (a 20 MB depth file), so that a remote
         # scheduler needs no shared file system; dask warns about each such large graph.
         warnings.filterwarnings("ignore", message="Sending large graph", category=UserWarning)
-        # A worker's working directory is not this one: relative settings travel with the shards.
-        fn = InFolder(fn, os.getcwd())
+        check_workers(client)  # a worker that would compute other bytes fails the stage before any shard
+        # A worker's working directory and file system are not this one's: the shards take the
+        # submitting side's folder for relative settings and the files they read with them.
+        fn = OnWorker(fn, os.getcwd(), local_environment())
+        tag = f"{os.getpid()}-{id(fn)}"
+        # One task holds the shipped files: dask copies its result to each worker once, and
+        # recomputes it from the graph when the worker holding it is lost.
+        files = client.submit(same_files, shipped, key=f"shipped-files-{tag}", pure=False)
         futures = {
-            client.submit(fn, shard, key=f"shard-{shard.index}-{os.getpid()}-{id(fn)}", retries=options.retries, pure=False): shard
+            client.submit(fn, shard, files, key=f"shard-{shard.index}-{tag}", retries=options.retries,
+                          pure=False): shard
             for shard in shards
         }
         timeout = options.resolved_no_workers_timeout()

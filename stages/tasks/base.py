@@ -19,6 +19,7 @@ from pydantic import Field
 
 from pipeline.params import Section
 from pipeline.registry import Registry
+from pipeline.shipping import ShippedFolder
 from schemas.table import McapProfile, TableSchema
 
 GROUND_RGBA = (0.55, 0.4, 0.25, 1.0)  # the ground of every task, in MuJoCo scenes and the trajectory view
@@ -107,6 +108,9 @@ class Task:
             checks what the params point at outside themselves (asset files) and raises
             :class:`pipeline.errors.InputError` naming the key, so a bad asset folder is one
             clear error rather than one failure per worker.
+        files: ``(task params) -> folders``: the folders outside the params that the task's
+            shards read (:class:`pipeline.shipping.ShippedFolder`, e.g. its YCB assets), shipped
+            to every dask worker so that a worker needs no copy of them.
         scene_before_release: ``(object rows) -> object rows``, for a task whose camera also
             sees the scene just before the placement (the settled clutter or stack): rows
             whose ``final_*`` pose columns hold each object's pose at the release, the
@@ -152,6 +156,7 @@ class Task:
     doc: str = ""
     defaults: dict[str, Any] = field(default_factory=dict)
     preflight: Callable[[Section], Any] | None = None
+    files: Callable[[Section], tuple[ShippedFolder, ...]] | None = None
     scene_before_release: Callable[[list[dict]], list[dict]] | None = None
     render_scene: Callable[..., RenderScene] | None = None
     kind: Literal["placement", "pile"] = "placement"
@@ -159,6 +164,10 @@ class Task:
     final_spec: Callable[..., Any] | None = None
     rest_rows: Callable[[Any, Any, list[dict]], list[dict]] | None = None
     release_again: Callable[..., tuple[dict[str, float], float]] | None = None
+
+    def shipped_folders(self, params: Section) -> tuple[ShippedFolder, ...]:
+        """The folders this task's shards read with ``params`` (:attr:`files`), none without it."""
+        return self.files(params) if self.files is not None else ()
 
     def default_params(self) -> TaskParams:
         return self.params_model(**self.defaults)

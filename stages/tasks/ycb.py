@@ -8,9 +8,10 @@ object, 0.7 MB); the full folders with the textured visual meshes live in
 ``../shared/assets/ycb/`` and work as well, chosen by a task's ``assets_dir`` setting.
 A relative ``assets_dir`` is resolved against the working directory, which is the
 project root under ``dvc repro``; on a dask worker, against the working directory of the
-process that submitted the shard (:func:`pipeline.paths.relative_base`), so a worker of
-an external cluster started elsewhere reads the same folder. Only the setting itself, as
-written, goes into the tables.
+process that submitted the shard (:func:`pipeline.paths.relative_base`). The folder's
+``meta.json`` and collision parts travel with the shards (:func:`shipped_assets`,
+:mod:`pipeline.shipping`), so a worker on another machine, with no copy of the assets,
+reads the same bytes. Only the setting itself, as written, goes into the tables.
 
 Mesh frame (``SOURCES.md`` section 2.4): the original YCB google_16k frame, z up, origin
 near the bottom but not centred; to stand an object on a surface at height h put its
@@ -32,8 +33,10 @@ import numpy as np
 
 from pipeline.errors import InputError
 from pipeline.paths import relative_base
+from pipeline.shipping import ShippedFolder, localised
 
 DEFAULT_ASSETS_DIR = "assets/ycb"
+ASSET_FILES = ("*/meta.json", "*/collision_*.obj")  # what the tasks read of an object folder
 ASSETS_DIR_DOC = "folder of YCB object folders (meta.json + collision_NN.obj); relative: to the project root"
 
 
@@ -91,10 +94,18 @@ def resolve_assets_dir(setting: str | Path, root: Path | None = None) -> Path:
     path = Path(setting)
     if not path.is_absolute():
         path = (root or assets_base()) / path
+    path = localised(path)
     if not path.is_dir():
         raise InputError(f"assets_dir: expected a folder of YCB objects (see assets/ycb/SOURCES.md), "
                          f"{str(path)!r} {'is not a folder' if path.exists() else 'does not exist'}")
     return path.resolve()
+
+
+def shipped_assets(params) -> tuple[ShippedFolder, ...]:
+    """The asset folder of a task's params (its ``assets_dir``), as its shards read it: every
+    object's ``meta.json`` and collision parts, not its visual meshes."""
+    return (ShippedFolder(Path(params.assets_dir) if Path(params.assets_dir).is_absolute()
+                          else assets_base() / params.assets_dir, ASSET_FILES),)
 
 
 def _read_obj(path: Path) -> tuple[np.ndarray, np.ndarray]:

@@ -236,12 +236,13 @@ class PoolScene:
 
 
 def pool_scene(p: ClutterPlacementParams, physics: PhysicsParams) -> PoolScene:
-    """The task's pool model (cached per process and base folder of a relative ``assets_dir``)."""
-    return _pool_scene(p, physics, str(ycb.assets_base()))
+    """The task's pool model (cached per process and asset folder: the folder ``assets_dir``
+    resolves to here, a shipped copy's named by its content)."""
+    return _pool_scene(p, physics, str(ycb.resolve_assets_dir(p.assets_dir)))
 
 
 @functools.lru_cache(maxsize=4)
-def _pool_scene(p: ClutterPlacementParams, physics: PhysicsParams, base: str) -> PoolScene:
+def _pool_scene(p: ClutterPlacementParams, physics: PhysicsParams, folder: str) -> PoolScene:
     big, c = p.container_scale[1], p.nominal_container
     largest = Container(0.0, 0.0, 0.0, c.inner_x_m * big, c.inner_y_m * big, c.height_m * big, c.wall_m)
     return PoolScene(largest, physics, scene_shapes(p), p.assets_dir, sleep_tolerance_m_s=p.sleep_tolerance_m_s)

@@ -79,6 +79,7 @@ from stages.tasks.clutter.render import render_scene
 from stages.tasks.clutter.scene import ClutterPlacementParams, ClutterScene, sample_scene
 from stages.tasks.container import CONTAINER_PARTS
 from stages.tasks.physics import POSE_KEYS, PhysicsParams, rows_before_release, settle
+from stages.tasks.ycb import shipped_assets
 
 SUPPORT_MIN_NORMAL_Z = 0.5  # a contact holds an object up when its normal is within 60 deg of up
 RECTIFY_GAP_M = 0.005  # each lift of an overlapping body at release adds this to its penetration
@@ -351,6 +352,7 @@ TASKS.add("clutter_placement", Task(
     simulate_episode=simulate_clutter_episode, extract_features=clutter_features, final_scene=final_scene,
     mode_features=CLUTTER_CLUSTER_FEATURES, feature_words=CLUTTER_FEATURE_WORDS,
     doc="a mustard bottle released into a bin holding 2 to 5 YCB objects (SPEC A2)", preflight=scene_shapes,
+    files=shipped_assets,
     # The camera also sees the bin before the placement: the clutter settled, the bottle not yet there.
     scene_before_release=functools.partial(rows_before_release, prefix="before", released_role="manipuland"),
     release_point=release_point,

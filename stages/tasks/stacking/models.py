@@ -27,9 +27,9 @@ PLACED_RGBA = (0.25, 0.5, 0.85, 1.0)
 # --- assets and compiled models -------------------------------------------------------------
 
 
-@functools.lru_cache(maxsize=8)
 def asset_folder(setting: str, base: str) -> str:
-    """The absolute asset folder of a setting; ``base`` (:func:`~stages.tasks.ycb.assets_base`) resolves a relative one."""
+    """The absolute asset folder of a setting; ``base`` (:func:`~stages.tasks.ycb.assets_base`) resolves a
+    relative one. Not cached: on a worker the same setting may map to another shipped copy."""
     return str(resolve_assets_dir(setting, Path(base)))
 
 

@@ -79,7 +79,7 @@ from stages.tasks.stacking.models import (
     stacking_assets,
 )
 from stages.tasks.stacking.scene import StackingParams, StackScene, draw_release, nominal_stack, sample_scene
-from stages.tasks.ycb import assets_base
+from stages.tasks.ycb import assets_base, shipped_assets
 
 PARK_Z_M = 1000.0  # the placed box falls freely from here while the stack settles: it never gets near
 STACK_MIN_SETTLE_S = 0.05  # contacts need a few steps to carry the stack before rest can be declared
@@ -389,6 +389,7 @@ TASKS.add("stacking", Task(
     mode_features=STACK_CLUSTER_FEATURES, feature_words=STACK_FEATURE_WORDS,
     doc="1 to 4 YCB boxes stacked and settled, one more released just above the top (SPEC A3)",
     preflight=stacking_assets,
+    files=shipped_assets,
     # The camera also sees the settled stack before the placement (the placed box not yet there).
     scene_before_release=functools.partial(rows_before_release, prefix="initial", released_role="placed"),
     release_point=release_point,
