@@ -18,3 +18,12 @@ def sleeping_shard(shard: Shard) -> list[int]:
         (Path(folder) / f"shard-{shard.index}").touch()
     time.sleep(60)
     return list(shard.episodes)
+
+
+def asset_folder_of(shard: Shard) -> tuple[str, bytes]:
+    """Where the relative assets setting ``assets/ycb`` resolves on the worker running the shard,
+    and the mustard bottle's ``meta.json`` read there."""
+    from stages.tasks.ycb import resolve_assets_dir
+
+    folder = resolve_assets_dir("assets/ycb")
+    return str(folder), (folder / "006_mustard_bottle" / "meta.json").read_bytes()
