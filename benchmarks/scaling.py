@@ -41,17 +41,36 @@ def _warm() -> None:
     import stages.placement.simulate  # noqa: F401
 
 
+def _high_water_mb(pid: int) -> float | None:
+    """The peak resident memory of process ``pid`` so far (``VmHWM``, MB), None once it has gone."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        return None
+    return None
+
+
 def _client(root: Path, stage: str, *args: str) -> tuple[float, float]:
-    """Run ``outcome run STAGE`` as a process of its own; its wall time (s) and peak resident memory (MB)."""
+    """Run ``outcome run STAGE`` as a process of its own; its wall time (s) and peak resident memory (MB).
+
+    The peak is the process's own ``VmHWM``, read every 50 ms while it runs (the kernel's
+    ``ru_maxrss`` of a child carries its parent's peak over the fork and exec).
+    """
     command = [sys.executable, "-m", "cli.main", "run", stage, "--task", TASK, "--root", str(root), *args]
-    started = time.perf_counter()
-    process = subprocess.Popen(command, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    stderr = process.stderr.read()
-    _, status, usage = os.wait4(process.pid, 0)
-    wall = time.perf_counter() - started
-    if status:
-        raise SystemExit(f"{' '.join(command)} failed:\n{stderr.decode(errors='replace')[-2000:]}")
-    return wall, usage.ru_maxrss / 1024
+    peak = 0.0
+    with tempfile.TemporaryFile() as stderr:
+        started = time.perf_counter()
+        process = subprocess.Popen(command, cwd=REPO, stdout=subprocess.DEVNULL, stderr=stderr)
+        while process.poll() is None:
+            peak = max(peak, _high_water_mb(process.pid) or 0.0)
+            time.sleep(0.05)
+        wall = time.perf_counter() - started
+        if process.returncode:
+            stderr.seek(0)
+            raise SystemExit(f"{' '.join(command)} failed:\n{stderr.read().decode(errors='replace')[-2000:]}")
+    return wall, peak
 
 
 def _digest(folder: Path) -> str:

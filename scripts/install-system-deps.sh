@@ -6,6 +6,8 @@
 #   g++                          torch.compile of the training steps on a CPU (train.compile)
 # and with --test, for the test suite only:
 #   chromium                     the labeller's report is tested in a headless browser
+#   slurmctld slurmd slurm-client munge
+#                                a one-node SLURM cluster for --cluster slurm (5 s to install here)
 # Idempotent: does nothing when every library is already present.
 set -euo pipefail
 
@@ -27,6 +29,11 @@ have_lib "libEGL_mesa.so.0" || need+=(libegl-mesa0)
 ls /usr/lib/*/dri/swrast_dri.so >/dev/null 2>&1 || ls /usr/lib/*/dri/kms_swrast_dri.so >/dev/null 2>&1 || need+=(libgl1-mesa-dri)
 if $with_test_tools; then
   command -v chromium >/dev/null 2>&1 || need+=(chromium)
+  have_sbin() { command -v "$1" >/dev/null 2>&1 || [ -x "/usr/sbin/$1" ]; }
+  have_sbin slurmctld || need+=(slurmctld)
+  have_sbin slurmd || need+=(slurmd)
+  have_sbin munged || need+=(munge)
+  command -v sbatch >/dev/null 2>&1 || need+=(slurm-client)
 fi
 
 if [ ${#need[@]} -eq 0 ]; then

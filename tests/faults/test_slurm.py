@@ -1,0 +1,30 @@
+"""``--cluster slurm``: a stage's workers as SLURM jobs (dask-jobqueue), on a one-node cluster
+that the test starts (:mod:`tests.faults.slurm`) and skips without."""
+
+from __future__ import annotations
+
+import contextlib
+
+import pytest
+
+from tests.faults.slurm import slurm_cluster
+from tests.faults.tiny_project import dataset_bytes, run_stage, tiny_root
+
+pytestmark = pytest.mark.slow
+
+
+def test_a_stage_on_slurm_jobs_gives_the_bytes_of_a_local_run(tmp_path, monkeypatch):
+    import dask
+
+    local, remote = tiny_root(tmp_path / "local"), tiny_root(tmp_path / "slurm")
+    assert run_stage(local, "simulate", "clutter_placement", "--workers", "0") == 0
+    logs = tmp_path / "job-logs"
+    with slurm_cluster(tmp_path / "cluster") as env, contextlib.ExitStack() as stack:
+        for name, value in env.items():
+            monkeypatch.setenv(name, value)
+        stack.enter_context(dask.config.set({"jobqueue.slurm.memory": "1GB", "jobqueue.slurm.log-directory": str(logs)}))
+        status = run_stage(remote, "simulate", "clutter_placement", "--cluster", "slurm", "--workers", "2",
+                           "--no-workers-timeout", "60")
+    assert status == 0
+    assert dataset_bytes(remote) == dataset_bytes(local)
+    assert len(list(logs.glob("*.err"))) == 2  # two worker jobs ran, each logging there
