@@ -3,18 +3,22 @@
 :func:`environment` is sent to every worker by value (it imports only the standard
 library), so it runs even on a worker that lacks the project's packages, and reports what
 the worker would import: the Python version, the version of every named distribution
-(``None`` when missing) and a sha256 of every ``.py`` file of the named packages (an
-empty mapping for a package that is missing). :func:`differences` compares two such
+(``None`` when missing), a sha256 of every ``.py`` file of the named packages (an
+empty mapping for a package that is missing) and the project modules it has imported
+whose files changed after it started. :func:`differences` compares two such
 reports, so a stage fails before its first shard when a worker would compute other bytes.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib.metadata
 import importlib.util
 import json
+import os
 import platform
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -26,8 +30,9 @@ def environment(distributions: tuple[str, ...], packages: tuple[str, ...]) -> di
 
     Returns:
         ``{"python": "3.11.9", "distributions": {name: version or None},
-        "code": {package: {relative path: sha256}}}``; the paths are POSIX paths relative to
-        the folder holding the package, e.g. ``pipeline/runner.py``.
+        "code": {package: {relative path: sha256}}, "changed_since_start": [module name]}``;
+        the paths are POSIX paths relative to the folder holding the package, e.g.
+        ``pipeline/runner.py``.
     """
     versions: dict[str, str | None] = {}
     for name in distributions:
@@ -45,7 +50,27 @@ def environment(distributions: tuple[str, ...], packages: tuple[str, ...]) -> di
                 relative = path.relative_to(folder.parent).as_posix()
                 files.setdefault(relative, hashlib.sha256(path.read_bytes()).hexdigest())
         code[package] = files
-    return {"python": platform.python_version(), "distributions": versions, "code": code}
+    return {"python": platform.python_version(), "distributions": versions, "code": code,
+            "changed_since_start": _changed_since_start(packages)}
+
+
+def _changed_since_start(packages: tuple[str, ...]) -> list[str]:
+    """The project modules this process has imported whose files changed after it started: the
+    code on disk is not the code it runs (a long-lived worker after a ``git pull``)."""
+    try:
+        import psutil  # a dependency of dask.distributed, so present wherever a worker runs
+
+        started = psutil.Process().create_time()
+    except (ImportError, OSError):
+        return []
+    changed = []
+    for name, module in list(sys.modules.items()):
+        file = getattr(module, "__file__", None)
+        if name.split(".")[0] in packages and file:
+            with contextlib.suppress(OSError):
+                if os.stat(file).st_mtime > started:
+                    changed.append(name)
+    return sorted(changed)
 
 
 def digest(environment_: dict[str, Any]) -> str:
@@ -75,6 +100,8 @@ def differences(expected: dict[str, Any], found: dict[str, Any], limit: int = 6)
                 lines.append(f"{path} extra")
             elif theirs[path] != files[path]:
                 lines.append(f"{path} differs")
+    for module in found.get("changed_since_start", []):
+        lines.append(f"module {module} changed on disk since the worker started (restart the worker)")
     if len(lines) > limit:
         lines = [*lines[:limit], f"and {len(lines) - limit} more"]
     return lines

@@ -134,16 +134,25 @@ def test_a_shard_reads_the_shipped_copy_of_a_folder_not_the_submitting_sides(tmp
 
 
 def test_a_worker_with_other_project_code_fails_the_stage_before_any_shard(tmp_path, capsys):
-    other = tmp_path / "other"  # the project's packages with one file changed, first on the worker's path
+    other = tmp_path / "other"  # a copy of the project's packages, first on the worker's path
     for package in ("cli", "pipeline", "schemas", "stages"):
         shutil.copytree(REPO / package, other / package, ignore=shutil.ignore_patterns("__pycache__"))
-    with (other / "stages" / "placement" / "simulate.py").open("a") as changed:
-        changed.write("# another revision\n")
+    source = other / "stages" / "placement" / "simulate.py"
+    original = source.read_bytes()
     root = tiny_root(tmp_path / "root")
+    episodes = root / "datasets" / "cuboid_placement" / "episodes"
     with cluster(tmp_path / "cluster", workers=1, pythonpath=[other]) as running:
-        status = run_stage(root, "simulate", "cuboid_placement", "--scheduler", running.address)
-    message = capsys.readouterr().err
-    assert status == 2
-    assert "no shard was started" in message and "dask worker tcp://127.0.0.1:" in message, message
-    assert "stages/placement/simulate.py differs" in message, message
-    assert not (root / "datasets" / "cuboid_placement" / "episodes").exists()
+        assert run_stage(root, "simulate", "cuboid_placement", "--scheduler", running.address) == 0  # the same code
+        shutil.rmtree(episodes)
+        source.write_bytes(original + b"# another revision\n")
+        changed = run_stage(root, "simulate", "cuboid_placement", "--scheduler", running.address)
+        changed_message = capsys.readouterr().err
+        source.write_bytes(original)  # the same bytes again, but not what the worker imported
+        stale = run_stage(root, "simulate", "cuboid_placement", "--scheduler", running.address)
+        stale_message = capsys.readouterr().err
+    for status, message in ((changed, changed_message), (stale, stale_message)):
+        assert status == 2
+        assert "no shard was started" in message and "dask worker tcp://127.0.0.1:" in message, message
+    assert "stages/placement/simulate.py differs" in changed_message, changed_message
+    assert "module stages.placement.simulate changed on disk since the worker started" in stale_message, stale_message
+    assert not episodes.exists()
