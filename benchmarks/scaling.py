@@ -28,7 +28,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from harness import REPO, machine, write_params
+from harness import REPO, cpu_s, machine, write_params
 
 TASK = "cuboid_placement"
 
@@ -105,15 +105,25 @@ def throughput(episodes: int, frames: int, workers: int) -> dict[str, float | st
         with local_cluster(workers, dashboard_address=":0") as cluster, Client(cluster) as client:
             client.run(_warm)
             address = ["--scheduler", cluster.scheduler_address]
-            simulate_s = _timed(sim_root, "simulate", "--set", "simulate.shard_episodes=100", *address)
-            _timed(render_root, "simulate", *address)
-            render_s = _timed(render_root, "render", "--set", "render.shard_episodes=20", *address)
-        return {
-            "simulate_episodes_per_s": round(episodes / simulate_s, 1), "render_frames_per_s": round(frames / render_s, 1),
-            "simulate_s": round(simulate_s, 2), "render_s": round(render_s, 2),
-            "episodes_digest": _digest(sim_root / "datasets" / TASK / "episodes"),
-            "depth_digest": _digest(render_root / "datasets" / TASK / "depth"),
-        }
+            timings = {}
+            for stage, root, args in (("simulate", sim_root, ["--set", "simulate.shard_episodes=100"]),
+                                      ("render_input", render_root, []),
+                                      ("render", render_root, ["--set", "render.shard_episodes=20"])):
+                workers_before, here_before = sum(client.run(cpu_s).values()), cpu_s()
+                wall = _timed(root, "simulate" if stage == "render_input" else stage, *args, *address)
+                timings[stage] = (wall, sum(client.run(cpu_s).values()) - workers_before, cpu_s() - here_before)
+        figures: dict[str, float | str] = {"episodes_digest": _digest(sim_root / "datasets" / TASK / "episodes"),
+                                           "depth_digest": _digest(render_root / "datasets" / TASK / "depth")}
+    for stage, items in (("simulate", episodes), ("render", frames)):
+        wall, worker_cpu, client_cpu = timings[stage]
+        unit = "episodes" if stage == "simulate" else "frames"
+        figures.update({
+            f"{stage}_{unit}_per_s": round(items / wall, 1), f"{stage}_s": round(wall, 2),
+            # CPU seconds: the workers' (parallel) and this process's (client and scheduler: serial);
+            # unlike the wall time, other work on the machine barely changes them
+            f"{stage}_worker_cpu_s": round(worker_cpu, 2), f"{stage}_client_cpu_s": round(client_cpu, 2),
+        })
+    return figures
 
 
 def cost(episodes: int, workers: int) -> dict[str, float]:
@@ -134,6 +144,14 @@ def cost(episodes: int, workers: int) -> dict[str, float]:
         "simulate_s": round(simulate_s, 1), "features_s": round(features_s, 1),
         "simulate_client_peak_rss_mb": round(simulate_mb, 1), "features_client_peak_rss_mb": round(features_mb, 1),
     }
+
+
+def _cpu_bound_speedup(one_worker: dict, stage: str) -> float:
+    """The best speedup of 2 workers over 1 on two cores of their own, from a 1-worker run's CPU
+    seconds W (workers) and C (client and scheduler, this process), the shards overlapping
+    the client's work: 1 worker takes max(W, C), 2 take max(C, (W + C) / 2) (two cores for all)."""
+    workers, client = one_worker[f"{stage}_worker_cpu_s"], one_worker[f"{stage}_client_cpu_s"]
+    return round(max(workers, client) / max(client, (workers + client) / 2), 2)
 
 
 def main() -> None:
@@ -161,6 +179,8 @@ def main() -> None:
         **{f"{key}_{w}w": value for w, run in runs.items() for key, value in run.items() if not key.endswith("digest")},
         "simulate_speedup_2w": round(runs[2]["simulate_episodes_per_s"] / runs[1]["simulate_episodes_per_s"], 2),
         "render_speedup_2w": round(runs[2]["render_frames_per_s"] / runs[1]["render_frames_per_s"], 2),
+        # What two cores of its own would give: the 1-worker run's CPU, its workers' share spread over two
+        **{f"{stage}_speedup_2w_cpu_bound": _cpu_bound_speedup(runs[1], stage) for stage in ("simulate", "render")},
         "same_bytes_1w_2w": True, "sizes": sizes,
         "load_average_1min": round(os.getloadavg()[0], 2), "machine": machine(),
     }
