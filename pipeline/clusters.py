@@ -15,12 +15,15 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import shutil
+import subprocess
 from collections.abc import Iterator
 from typing import Any
 
 from pipeline.errors import ConfigError, StageError
 
 CLUSTERS = ("slurm",)
+_SUBMIT = {"slurm": "sbatch"}  # the command that submits a job
 DEFAULT_MEMORY = "4GiB"  # per worker job, when jobqueue.slurm.memory is not configured
 # dask's statistical profiler costs a share of every worker's CPU; the factory never reads it.
 _PROLOGUE = "export DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False"
@@ -37,6 +40,9 @@ def check_cluster(name: str | None, scheduler: str | None, workers: int | None) 
         raise ConfigError(f"--cluster {name} starts its own scheduler; drop --scheduler (or $DASK_SCHEDULER_ADDRESS)")
     if workers is not None and workers < 1:
         raise ConfigError(f"--workers {workers} with --cluster {name}: expected the number of worker jobs, 1 or more")
+    if shutil.which(_SUBMIT[name]) is None:
+        raise ConfigError(f"--cluster {name}: no {_SUBMIT[name]} command on PATH; run the stage where jobs can be "
+                          f"submitted (a SLURM login node)")
     return name
 
 
@@ -45,8 +51,8 @@ def jobqueue_cluster(name: str, jobs: int, no_workers_timeout_s: float) -> Itera
     """A dask-jobqueue cluster of ``jobs`` single-thread worker jobs, scaled up and waited for.
 
     Raises:
-        StageError: dask-jobqueue is missing, the batch system refuses the jobs, or no job
-            has started a worker within ``no_workers_timeout_s``.
+        StageError: dask-jobqueue is missing, the batch system would refuse the jobs (checked
+            before any is submitted), or no job has started a worker within ``no_workers_timeout_s``.
     """
     import dask
 
@@ -55,6 +61,7 @@ def jobqueue_cluster(name: str, jobs: int, no_workers_timeout_s: float) -> Itera
     except ImportError:
         raise StageError("--cluster slurm needs the package dask-jobqueue (pip install dask-jobqueue)") from None
     config = dask.config.get(f"jobqueue.{name}")
+    _check_submission(name, config)
     options: dict[str, Any] = {
         "cores": config.get("cores") or 1, "processes": config.get("processes") or 1,
         "memory": config.get("memory") or DEFAULT_MEMORY,
@@ -70,6 +77,24 @@ def jobqueue_cluster(name: str, jobs: int, no_workers_timeout_s: float) -> Itera
         except RuntimeError as error:  # sbatch's refusal, with its message
             raise StageError(f"--cluster {name}: the batch system refused the worker jobs: {error}") from None
         yield cluster
+
+
+def _check_submission(name: str, config: dict[str, Any]) -> None:
+    """A :class:`StageError` with the batch system's own words when it would refuse a job of the
+    configured queue and account (``sbatch --test-only``: nothing is submitted)."""
+    command = [_SUBMIT[name], "--test-only", "--wrap", "true"]
+    if config.get("queue"):
+        command += ["--partition", str(config["queue"])]
+    if config.get("account"):
+        command += ["--account", str(config["account"])]
+    try:
+        probe = subprocess.run(command, capture_output=True, text=True, timeout=90, check=False)
+    except (OSError, subprocess.TimeoutExpired) as error:
+        raise StageError(f"--cluster {name}: {' '.join(command)} failed: {error}") from None
+    if probe.returncode:
+        said = [line for line in probe.stderr.splitlines() if line.strip()]
+        raise StageError(f"--cluster {name}: the batch system would refuse the worker jobs "
+                         f"({' '.join(command)}: {said[-1] if said else f'exit status {probe.returncode}'})")
 
 
 def wait_for_a_worker(client: Any, name: str, timeout_s: float) -> None:
