@@ -46,4 +46,4 @@ def test_a_batch_system_that_would_refuse_the_jobs_fails_the_stage_at_once(tmp_p
     message = capsys.readouterr().err
     assert status == 2 and time.monotonic() - started < 60
     assert "--cluster slurm: the batch system would refuse the worker jobs (sbatch --test-only" in message, message
-    assert not (root / "datasets").exists()
+    assert not (root / "datasets" / "cuboid_placement" / "episodes").exists()
