@@ -19,6 +19,7 @@ pytestmark = pytest.mark.slow
 
 def test_a_stage_on_slurm_jobs_gives_the_bytes_of_a_local_run(tmp_path, monkeypatch):
     import dask
+    import dask_jobqueue  # noqa: F401 - its defaults enter dask's configuration first, outliving the set() below
 
     local, remote = tiny_root(tmp_path / "local"), tiny_root(tmp_path / "slurm")
     assert run_stage(local, "simulate", "clutter_placement", "--workers", "0") == 0
