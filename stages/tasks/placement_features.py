@@ -15,6 +15,15 @@ from schemas.features import FEATURES_V1
 _CORNERS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
 
 
+def placement_keys(episode: np.ndarray, obj: np.ndarray | int) -> pa.Array:
+    """The placement key ``e<episode>/o<object>`` of every row, built in Arrow: no Python
+    string per placement (a 100,000-episode dataset has 300,000 of them)."""
+    objects = np.broadcast_to(np.asarray(obj, dtype=np.int64), np.shape(episode))
+    return pc.binary_join_element_wise(
+        pc.binary_join_element_wise("e", pc.cast(pa.array(episode, pa.int64()), pa.string()), ""),
+        pc.binary_join_element_wise("o", pc.cast(pa.array(objects), pa.string()), ""), "/")
+
+
 def quaternion_matrices(q_wxyz: np.ndarray) -> np.ndarray:
     """Rotation matrices (N, 3, 3) of unit quaternions (N, 4) ``[w, x, y, z]``."""
     q = q_wxyz / np.linalg.norm(q_wxyz, axis=1, keepdims=True)
@@ -80,7 +89,7 @@ def placement_features(episodes: pa.Table, objects: pa.Table, bounds_tolerance_m
     return pa.table({
         "episode": col("episode"),
         "object": col("object"),
-        "placement": [f"e{e}/o{o}" for e, o in zip(col("episode"), col("object"))],
+        "placement": placement_keys(col("episode"), col("object")),
         "success": (inside_xy & inside_z).all(axis=1),
         "rel_x": rel_x,
         "rel_y": rel_y,

@@ -11,7 +11,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from schemas.clutter import CLUTTER_FEATURES_V1
-from stages.tasks.placement_features import quaternion_matrices, to_container_frame
+from stages.tasks.placement_features import placement_keys, quaternion_matrices, to_container_frame
 
 
 def _column(table: pa.Table, name: str) -> np.ndarray:
@@ -55,7 +55,7 @@ def clutter_features(episodes: pa.Table, objects: pa.Table, bounds_tolerance_m: 
     return pa.table({
         "episode": col("episode"),
         "object": col("object"),
-        "placement": [f"e{e}/o0" for e in col("episode")],
+        "placement": placement_keys(col("episode"), 0),
         "success": success,
         "rel_x": rel_x,
         "rel_y": rel_y,

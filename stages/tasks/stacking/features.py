@@ -12,7 +12,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from schemas.stacking import DISPLACED_M, STACK_FEATURES_V1
-from stages.tasks.placement_features import quaternion_matrices
+from stages.tasks.placement_features import placement_keys, quaternion_matrices
 
 
 def hull_area(points: np.ndarray) -> float:
@@ -70,7 +70,7 @@ def stacking_features(episodes: pa.Table, objects: pa.Table, bounds_tolerance_m:
     return pa.table({
         "episode": episode[placed],
         "object": col("object")[placed],
-        "placement": [f"e{e}/o{o}" for e, o in zip(episode[placed], col("object")[placed])],
+        "placement": placement_keys(episode[placed], col("object")[placed]),
         "success": success,
         "hull_area_m2": [hull_area(final[s : s + c, :2]) for s, c in zip(starts, counts)],
         "contacts_per_object": np.add.reduceat(touching, starts) / 2 / counts,
