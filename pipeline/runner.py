@@ -38,6 +38,7 @@ import numpy as np
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
+from pipeline.clusters import jobqueue_cluster, wait_for_a_worker
 from pipeline.errors import ConfigError, StageError
 from pipeline.shipping import ShippedFolder, bundles
 from pipeline.workers import OnWorker, check_workers, local_environment, same_files
@@ -194,8 +195,6 @@ def dask_client(options: RunnerOptions) -> Iterator[Any]:
         return
     timeout = options.resolved_no_workers_timeout()
     if options.cluster:
-        from pipeline.clusters import jobqueue_cluster, wait_for_a_worker
-
         with jobqueue_cluster(options.cluster, options.workers or 1, timeout) as cluster, Client(cluster) as client:
             wait_for_a_worker(client, options.cluster, timeout)
             yield client
