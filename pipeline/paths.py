@@ -6,7 +6,8 @@ The stage declarations (:mod:`pipeline.stage`) name their deps and outs through
 :func:`relative_base` is the folder that relative settings (a task's ``assets_dir``) are
 taken from: the working directory of the process that submitted the running shard
 (:func:`relative_to`; the runner ships it with every shard), so a worker of an external
-cluster started in another working directory reads the same folder as the submitting one.
+cluster started in another working directory names the same folder as the submitting one,
+and finds it in the copy shipped to it (:mod:`pipeline.shipping`).
 """
 
 from __future__ import annotations
