@@ -20,10 +20,17 @@ import yaml
 
 from pipeline.errors import StageError
 from pipeline.runner import RunnerOptions, make_shards, run_shards
+from pipeline.shard_store import STORE_ENV
 from tests.conftest import REPO, write_params
 from tests.faults.dask_processes import HERE, env, scheduler, stop, wait_for, worker
 
 pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(autouse=True)
+def no_shard_store(monkeypatch):
+    """Every shard runs on the cluster: none is reused from an earlier run's store."""
+    monkeypatch.setenv(STORE_ENV, "off")
 
 
 def test_a_cluster_without_workers_fails_naming_the_scheduler_and_the_pending_shards(tmp_path):

@@ -24,12 +24,19 @@ from pathlib import Path
 import pytest
 
 from pipeline.runner import RunnerOptions, make_shards, run_shards
+from pipeline.shard_store import STORE_ENV
 from pipeline.shipping import FILES_DIR, ShippedFolder
 from tests.conftest import REPO
 from tests.faults.dask_processes import scheduler, stop, wait_for, worker
 from tests.faults.tiny_project import STAGES, TASKS, dataset_bytes, run_stage, tiny_root
 
 pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(autouse=True)
+def no_shard_store(monkeypatch):
+    """Every shard runs on the cluster: none is reused from an earlier run's store."""
+    monkeypatch.setenv(STORE_ENV, "off")
 
 @pytest.fixture(scope="module")
 def local(tmp_path_factory) -> dict[str, bytes]:
@@ -137,7 +144,7 @@ def test_a_worker_with_other_project_code_fails_the_stage_before_any_shard(tmp_p
     other = tmp_path / "other"  # a copy of the project's packages, first on the worker's path
     for package in ("cli", "pipeline", "schemas", "stages"):
         shutil.copytree(REPO / package, other / package, ignore=shutil.ignore_patterns("__pycache__"))
-    source = other / "stages" / "placement" / "simulate.py"
+    source = other / "stages" / "tasks" / "episodes.py"  # what a simulate shard runs
     original = source.read_bytes()
     root = tiny_root(tmp_path / "root")
     episodes = root / "datasets" / "cuboid_placement" / "episodes"
@@ -151,8 +158,8 @@ def test_a_worker_with_other_project_code_fails_the_stage_before_any_shard(tmp_p
         stale = run_stage(root, "simulate", "cuboid_placement", "--scheduler", running.address)
         stale_message = capsys.readouterr().err
     for status, message in ((changed, changed_message), (stale, stale_message)):
-        assert status == 2
+        assert status == 2, message
         assert "no shard was started" in message and "dask worker tcp://127.0.0.1:" in message, message
-    assert "stages/placement/simulate.py differs" in changed_message, changed_message
-    assert "module stages.placement.simulate changed on disk since the worker started" in stale_message, stale_message
+    assert "stages/tasks/episodes.py differs" in changed_message, changed_message
+    assert "module stages.tasks.episodes changed on disk since the worker started" in stale_message, stale_message
     assert not episodes.exists()

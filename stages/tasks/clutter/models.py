@@ -88,10 +88,7 @@ def scene_shapes(p: ClutterPlacementParams) -> tuple[ObjectShape, ...]:
             mass that is not positive or a non-convex collision part; the message names
             the ``tasks.clutter_placement`` key that asked for it.
     """
-    try:
-        folder = str(ycb.resolve_assets_dir(p.assets_dir))
-    except InputError as error:
-        raise InputError(f"tasks.clutter_placement.{error}") from None
+    folder = _assets_folder(p)
     keys = ("manipuland", *(f"clutter_assets[{i}]" for i in range(len(p.clutter_assets))))
     return _shapes(folder, (p.manipuland, *p.clutter_assets), keys, p.box_primitives)
 
@@ -237,8 +234,20 @@ class PoolScene:
 
 def pool_scene(p: ClutterPlacementParams, physics: PhysicsParams) -> PoolScene:
     """The task's pool model (cached per process and asset folder: the folder ``assets_dir``
-    resolves to here, a shipped copy's named by its content)."""
-    return _pool_scene(p, physics, str(ycb.resolve_assets_dir(p.assets_dir)))
+    resolves to here, a shipped copy's named by its content).
+
+    Raises:
+        InputError: A missing ``assets_dir``, named as ``tasks.clutter_placement.assets_dir``.
+    """
+    return _pool_scene(p, physics, _assets_folder(p))
+
+
+def _assets_folder(p: ClutterPlacementParams) -> str:
+    """The folder ``assets_dir`` resolves to; a missing one is an InputError naming the key."""
+    try:
+        return str(ycb.resolve_assets_dir(p.assets_dir))
+    except InputError as error:
+        raise InputError(f"tasks.clutter_placement.{error}") from None
 
 
 @functools.lru_cache(maxsize=4)
