@@ -85,6 +85,23 @@ def sample_scene(p: StackingParams, rng: np.random.Generator) -> StackScene:
                       float(clearance), velocity)
 
 
+def drawn_placements(p: StackingParams, rng: np.random.Generator) -> dict[int, dict[str, float]]:
+    """The drawn values of the episode ``rng`` starts, for its judged placement, the placed box
+    (object ``n_stack``; ``Task.drawn_placements``): stack height, the boxes' kinds, the top
+    member's offset, and the release (offset in m along the top member's axes, angles in
+    rad, clearance in m, velocity in m/s)."""
+    scene = sample_scene(p, rng)
+    n = scene.n_stack
+    kinds = {f"placed_{name}": float(scene.assets[-1].name == name) for name in p.placed_box_types}
+    return {n: {"n_stack": float(n), **kinds, "placed_rest_axis": float(scene.rest_axes[-1]),
+                "top_offset_m": float(np.linalg.norm(scene.offsets_m[-1])),
+                "release_offset_x_m": scene.release_offset_m[0], "release_offset_y_m": scene.release_offset_m[1],
+                "release_yaw_rad": scene.release_yaw_rad, "release_roll_rad": scene.release_roll_rad,
+                "release_pitch_rad": scene.release_pitch_rad, "release_clearance_m": scene.release_clearance_m,
+                "release_vx_m_s": scene.release_velocity_m_s[0], "release_vy_m_s": scene.release_velocity_m_s[1],
+                "release_vz_m_s": scene.release_velocity_m_s[2]}}
+
+
 def draw_release(p: StackingParams, rng: np.random.Generator) -> tuple[np.ndarray, float, float, float, float,
                                                                         tuple[float, float, float]]:
     """The placed box's release perturbation, drawn in this order: the offset fractions (2),

@@ -57,6 +57,7 @@ from schemas.stacking import (
 )
 from stages.tasks.base import TASKS, EpisodeResult, SceneBox, Task
 from stages.tasks.physics import PhysicsParams, body_contacts, rows_before_release, settle
+from stages.tasks.stacking import scene as stack_scene
 from stages.tasks.stacking.features import stacking_features
 from stages.tasks.stacking.geometry import (
     FACES,
@@ -195,23 +196,6 @@ def simulate_scene(scene: StackScene, p: StackingParams, physics: PhysicsParams,
         _release(sim, scene, run)
         _drop(sim, scene, physics, run)
     return _tabulate(sim, scene, p, run, episode)
-
-
-def drawn_placements(p: StackingParams, rng: np.random.Generator) -> dict[int, dict[str, float]]:
-    """The drawn values of the episode ``rng`` starts, for its judged placement, the placed box
-    (object ``n_stack``; ``Task.drawn_placements``): stack height, the boxes' kinds, the top
-    member's offset, and the release (offset in m along the top member's axes, angles in
-    rad, clearance in m, velocity in m/s)."""
-    scene = sample_scene(p, rng)
-    n = scene.n_stack
-    kinds = {f"placed_{name}": float(scene.assets[-1].name == name) for name in p.placed_box_types}
-    return {n: {"n_stack": float(n), **kinds, "placed_rest_axis": float(scene.rest_axes[-1]),
-                "top_offset_m": float(np.linalg.norm(scene.offsets_m[-1])),
-                "release_offset_x_m": scene.release_offset_m[0], "release_offset_y_m": scene.release_offset_m[1],
-                "release_yaw_rad": scene.release_yaw_rad, "release_roll_rad": scene.release_roll_rad,
-                "release_pitch_rad": scene.release_pitch_rad, "release_clearance_m": scene.release_clearance_m,
-                "release_vx_m_s": scene.release_velocity_m_s[0], "release_vy_m_s": scene.release_velocity_m_s[1],
-                "release_vz_m_s": scene.release_velocity_m_s[2]}}
 
 
 def simulate_stacking_episode(p: StackingParams, physics: PhysicsParams, episode: int,
@@ -410,5 +394,6 @@ TASKS.add("stacking", Task(
     # The camera also sees the settled stack before the placement (the placed box not yet there).
     scene_before_release=functools.partial(rows_before_release, prefix="initial", released_role="placed"),
     release_point=release_point,
-    final_spec=final_spec, rest_rows=rest_rows, release_again=release_again, drawn_placements=drawn_placements,
+    final_spec=final_spec, rest_rows=rest_rows, release_again=release_again,
+    drawn_placements=stack_scene.drawn_placements,
 ))
