@@ -197,7 +197,7 @@ def run(ctx: StageContext) -> dict[str, Any]:
                                                             p.validation_share).tolist()))
             _add_extra(ctx, placements, modes_table, columns, val_of)
             tables.append((ep, ob, feats, modes_table, _proposal_table(kept, mean_a, len(rounds) - 1, val_of)))
-        summary = summarise(ctx.task, p, needed, placements, nominal_share, tables, rounds, len(nominal))
+        summary = summarise(ctx.task, p, needed, placements, tables, rounds, len(nominal))
         short = [m for m, row in summary["modes"].items() if not row["reached"]]
         if short and p.strict:  # raised inside staged_dir: nothing is written
             raise StageError(f"enrich.strict: mode(s) {', '.join(short)} missed their minimum within "
@@ -231,15 +231,21 @@ def _need(p: EnrichParams) -> float:
     return max(p.min_images_per_mode / (1 - p.validation_share), p.min_validation_per_mode / p.validation_share, 1.0)
 
 
+def _failures(feats: pa.Table, catalogue: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The rows of ``feats`` that failed and their features standardised as the catalogue did."""
+    rows = np.flatnonzero(~feats.column("success").to_numpy(zero_copy_only=False))
+    columns = catalogue["features"]
+    x = np.stack([feats.column(c).to_numpy(zero_copy_only=False).astype(float)[rows] for c in columns], axis=1) \
+        if columns else np.zeros((len(rows), 0))
+    scaler = catalogue["scaler"]
+    return rows, (x - np.asarray(scaler["mean"])) / np.asarray(scaler["scale"])
+
+
 def _nominal_failures(features: pa.Table, nominal: pa.Table, catalogue: dict) -> tuple[np.ndarray, list[str], float]:
     """The nominal failures standardised as the catalogue did, their modes, and DBSCAN's eps."""
-    columns = catalogue["features"]
     mode_of = dict(zip(zip(nominal.column("episode").to_pylist(), nominal.column("object").to_pylist()),
                        nominal.column("mode").to_pylist()))
-    rows = [i for i, ok in enumerate(features.column("success").to_pylist()) if not ok]
-    x = np.array([[features.column(c)[i].as_py() for c in columns] for i in rows], dtype=float).reshape(len(rows), len(columns))
-    scaler = catalogue["scaler"]
-    z = (x - np.asarray(scaler["mean"])) / np.asarray(scaler["scale"])
+    rows, z = _failures(features, catalogue)
     keys = list(zip(features.column("episode").to_pylist(), features.column("object").to_pylist()))
     modes = [mode_of.get(keys[i], NOISE) for i in rows]
     eps = float(catalogue["chosen"]["eps"]) if "chosen" in catalogue else 0.0
@@ -248,14 +254,10 @@ def _nominal_failures(features: pa.Table, nominal: pa.Table, catalogue: dict) ->
 
 def _judge(feats: pa.Table, z_nominal: np.ndarray, z_modes: list[str], eps: float, catalogue: dict) -> pa.Table:
     """The modes table of extra placements: ``success``, or the nominal mode within eps, or ``noise``."""
-    success = feats.column("success").to_pylist()
-    columns = catalogue["features"]
-    x = np.array([[feats.column(c)[i].as_py() for c in columns] for i, ok in enumerate(success) if not ok],
-                 dtype=float).reshape(-1, len(columns))
-    scaler = catalogue["scaler"]
-    z = (x - np.asarray(scaler["mean"])) / np.asarray(scaler["scale"])
-    failed = iter(proposal.assign_modes(z_nominal, z_modes, eps, z))
-    modes = [SUCCESS if ok else next(failed) for ok in success]
+    rows, z = _failures(feats, catalogue)
+    modes = [SUCCESS] * feats.num_rows
+    for i, mode in zip(rows, proposal.assign_modes(z_nominal, z_modes, eps, z)):
+        modes[i] = mode
     return pa.table({"placement": feats.column("placement"), "episode": feats.column("episode"),
                      "object": feats.column("object"), "mode": pa.array(modes, pa.string())})
 

@@ -22,8 +22,8 @@ AGREEMENT_DOC = ("the nominal share and the share reweighted from the extra epis
                  "is over the effective sample size (sum w)^2 / sum w^2")
 
 
-def summarise(task: str, params: Any, needed: list[str], placements: Any, nominal_share: dict[str, float],
-              tables: list[tuple], rounds: list[dict], n_nominal: int) -> dict[str, Any]:
+def summarise(task: str, params: Any, needed: list[str], placements: Any, tables: list[tuple], rounds: list[dict],
+              n_nominal: int) -> dict[str, Any]:
     """The summary: rounds, and per mode its training and validation images (nominal plus
     extra), its nominal share with interval, its share in the enriched set, and the nominal
     share reweighted from the extra placements (``AGREEMENT_DOC``)."""
@@ -37,13 +37,13 @@ def summarise(task: str, params: Any, needed: list[str], placements: Any, nomina
     total = len(placements.modes)
     for mode in needed:
         train, val = placements.counts(mode)
-        nominal_n = round(nominal_share[mode] * n_nominal)
+        nominal_n = placements.modes[:n_nominal].count(mode)  # the nominal placements come first
         low, high = wilson(nominal_n, n_nominal)
         share, (w_low, w_high), n_eff = proposal.weighted_share(extra_modes, np.asarray(extra_weights), mode)
         row = {
             "train": train, "validation": val, "extra": extra_modes.count(mode), "nominal": nominal_n,
             "reached": train >= params.min_images_per_mode and val >= params.min_validation_per_mode,
-            "nominal_share": round(nominal_share[mode], 6), "nominal_interval": [round(low, 6), round(high, 6)],
+            "nominal_share": round(nominal_n / n_nominal, 6) if n_nominal else 0.0, "nominal_interval": [round(low, 6), round(high, 6)],
             "enriched_share": round(placements.modes.count(mode) / total, 6) if total else 0.0,
         }
         if extra_modes:
