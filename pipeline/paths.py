@@ -98,6 +98,12 @@ class TaskPaths:
         modes, proposal weights and ``summary.json``."""
         return self.dataset / "enriched"
 
+    def episode_files(self, name: str) -> list[Path]:
+        """The simulation table ``name`` (``episodes.parquet`` or ``objects.parquet``) of the
+        nominal episodes, then of stage ``enrich``'s extra ones where it has written any."""
+        extra = self.enriched_dir / name
+        return [self.episodes_dir / name, *([extra] if extra.exists() else [])]
+
     @property
     def depth_dir(self) -> Path:
         """Depth frames: ``frames-NNNNN.parquet`` and ``.mcap`` per shard."""

@@ -340,10 +340,9 @@ def preprocess_from(ctx: StageContext, depth_dir: Path, out_dir: Path, prep: Pre
     believes = prep.beliefs is not None and not (isinstance(prep.beliefs, BeliefRandomiseParams) and not prep.beliefs.enabled)
     if CONTAINER_DISTANCE in channels or believes:
         boxes = {}
-        for table in (paths.episodes_table, paths.enriched_dir / "episodes.parquet"):
-            if table == paths.episodes_table or table.exists():  # enrich's extra episodes, where there are any
-                boxes.update(container_boxes(table))
-                inputs[table] = file_digest(table)
+        for table in paths.episode_files("episodes.parquet"):  # the nominal episodes, then enrich's extra ones
+            boxes.update(container_boxes(table))
+            inputs[table] = file_digest(table)
     shards = _depth_shards(files, modes, class_index, boxes)
     # sha256 of the bytes already read: what file_digest would compute, without a second read.
     inputs.update({depth_dir / s.name: hashlib.sha256(s.data).hexdigest() for s in shards})

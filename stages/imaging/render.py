@@ -289,10 +289,7 @@ def episode_tables(paths, task: Task, with_files: bool = False):
     extra ones where ``enriched/`` holds any. With ``with_files``: each with the files read."""
     found = []
     for name, schema in (("episodes.parquet", task.episode_schema), ("objects.parquet", task.object_schema)):
-        files = [paths.episodes_dir / name]
-        extra = paths.enriched_dir / name
-        if extra.exists():
-            files.append(extra)
+        files = paths.episode_files(name)
         table = pa.concat_tables([read_parquet(f, schema) for f in files])
         found.append((table, files) if with_files else table)
     return tuple(found)

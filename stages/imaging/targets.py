@@ -1,7 +1,8 @@
 """The image targets of ``preprocess``: which mode each judged placement fell into, and the class names.
 
 With ``datasets/<task>/modes/modes.parquet`` (stage ``modes``) a placement's class is its
-mode, and the extra episodes of stage ``enrich`` (``enriched/modes.parquet``) add theirs; without it the targets fall back to the instructor's rule, classes ``success`` and
+mode, and the extra episodes of stage ``enrich`` (``enriched/modes.parquet``) add theirs;
+without it the targets fall back to the instructor's rule, classes ``success`` and
 ``failure`` from ``features.parquet``.
 """
 
